@@ -1,0 +1,112 @@
+# shellcheck shell=bash
+# Environment bootstrap shared by every occgrid_ism script. Source it; do not run it.
+#
+#   1. ROS 2 Jazzy: a sourced Jazzy (ROS_DISTRO=jazzy and rclpy importable) is used as it is;
+#      otherwise a .venv with CPython 3.12 or 3.11 gets the pinned wheels of requirements.txt
+#      (installed once, skipped while requirements.txt is unchanged).
+#   2. colcon builds the package into install/ (skipped while the sources are unchanged) and
+#      install/setup.bash is sourced, so the ament index finds occgrid_ism as `ros2 run` does.
+#   3. DDS stays on this machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and a ROS_DOMAIN_ID of
+#      this run's own unless OCCGRID_ISM_KEEP_DOMAIN_ID=1 keeps the caller's.
+
+OCCGRID_ISM_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export OCCGRID_ISM_ROOT
+
+_ogi_log() { printf '[occgrid_ism] %s\n' "$*" >&2; }
+
+_ogi_have_jazzy() {
+  [ "${ROS_DISTRO:-}" = "jazzy" ] && python3 -c 'import rclpy' >/dev/null 2>&1
+}
+
+_ogi_find_python() {
+  local candidate version
+  for candidate in python3.12 python3.11 python3; do
+    command -v "$candidate" >/dev/null 2>&1 || continue
+    version="$("$candidate" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)" \
+      || continue
+    case "$version" in
+      3.11|3.12) echo "$candidate"; return 0 ;;
+    esac
+  done
+  return 1
+}
+
+_ogi_hash() { sha256sum "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
+
+_ogi_setup_venv() {
+  local venv="$OCCGRID_ISM_ROOT/.venv" stamp want python
+  want="$(_ogi_hash "$OCCGRID_ISM_ROOT/requirements.txt")"
+  stamp="$venv/.occgrid_ism_requirements"
+  if [ ! -x "$venv/bin/python" ]; then
+    if ! python="$(_ogi_find_python)"; then
+      _ogi_log "no CPython 3.11 or 3.12 found (ROS 2 Jazzy wheels exist only for those);"
+      _ogi_log "found: $(command -v python3 >/dev/null && python3 --version 2>&1 || echo 'no python3')"
+      _ogi_log "install python3.12 or source /opt/ros/jazzy/setup.bash"
+      return 1
+    fi
+    _ogi_log "creating .venv with $python ($("$python" --version 2>&1))"
+    "$python" -m venv "$venv" || return 1
+  fi
+  if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+    _ogi_log "installing pinned ROS 2 Jazzy wheels and tools into .venv (once)"
+    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
+      -r "$OCCGRID_ISM_ROOT/requirements.txt" || { _ogi_log "pip install failed"; return 1; }
+    echo "$want" > "$stamp.tmp" && mv "$stamp.tmp" "$stamp"
+  fi
+  # shellcheck disable=SC1091
+  source "$venv/bin/activate"
+}
+
+_ogi_build() {
+  local stamp="$OCCGRID_ISM_ROOT/install/.occgrid_ism_sources" want
+  want="$(cd "$OCCGRID_ISM_ROOT" && _ogi_hash package.xml setup.py setup.cfg resource/* \
+    $(find occgrid_ism config -type f \( -name '*.py' -o -name '*.yaml' \) | sort))"
+  if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ] \
+      || [ ! -f "$OCCGRID_ISM_ROOT/install/setup.bash" ]; then
+    _ogi_log "colcon build"
+    (cd "$OCCGRID_ISM_ROOT" && colcon build --packages-select occgrid_ism \
+        --event-handlers console_direct- >"$OCCGRID_ISM_ROOT/log/colcon-build.txt" 2>&1) \
+      || { mkdir -p "$OCCGRID_ISM_ROOT/log"; _ogi_log "colcon build failed:";
+           cat "$OCCGRID_ISM_ROOT/log/colcon-build.txt" >&2; return 1; }
+    echo "$want" > "$stamp.tmp" && mv "$stamp.tmp" "$stamp"
+  fi
+  # setup.bash reads unset variables; relax nounset while sourcing it.
+  local had_nounset=0
+  case $- in *u*) had_nounset=1; set +u ;; esac
+  # shellcheck disable=SC1091
+  source "$OCCGRID_ISM_ROOT/install/setup.bash"
+  [ "$had_nounset" = 1 ] && set -u
+  return 0
+}
+
+occgrid_ism_bootstrap() {
+  if _ogi_have_jazzy; then
+    _ogi_log "using the sourced ROS 2 Jazzy ($(command -v python3))"
+  else
+    _ogi_setup_venv || return 1
+    export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+  fi
+  mkdir -p "$OCCGRID_ISM_ROOT/log"
+  _ogi_build || return 1
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  if [ "${OCCGRID_ISM_KEEP_DOMAIN_ID:-0}" != 1 ] || [ -z "${ROS_DOMAIN_ID:-}" ]; then
+    # Domain IDs 1..100 map to free UDP ports on Linux; a run of its own never meets another run.
+    ROS_DOMAIN_ID=$(( ( $$ + RANDOM ) % 100 + 1 ))
+    export ROS_DOMAIN_ID
+  fi
+  export PYTHONUNBUFFERED=1
+  return 0
+}
+
+# Run an installed executable of occgrid_ism: `ros2 run` where ros2cli exists, else the same file
+# that `ros2 run` would start, found through the ament index.
+occgrid_ism_exec() {
+  local executable="$1"; shift
+  if command -v ros2 >/dev/null 2>&1; then
+    exec ros2 run occgrid_ism "$executable" "$@"
+  fi
+  local prefix
+  prefix="$(python3 -c 'from ament_index_python.packages import get_package_prefix as p; print(p("occgrid_ism"))')" \
+    || return 1
+  exec "$prefix/lib/occgrid_ism/$executable" "$@"
+}

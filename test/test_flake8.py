@@ -1,0 +1,11 @@
+"""Code style: ament_flake8 over the package, tests, benchmarks and scripts."""
+
+from ament_flake8.main import main_with_errors
+import pytest
+
+
+@pytest.mark.flake8
+@pytest.mark.linter
+def test_flake8():
+    rc, errors = main_with_errors(argv=['occgrid_ism', 'test', 'bench', 'scripts', 'setup.py'])
+    assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + '\n'.join(errors)

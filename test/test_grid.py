@@ -1,0 +1,75 @@
+"""The fusion grid and the mapper core."""
+
+import math
+
+import numpy as np
+from occgrid_ism.footprint import Footprint
+from occgrid_ism.grid import GridSpec, logit, LogOddsGrid
+from occgrid_ism.ism import sectoral_ism
+from occgrid_ism.mapping import OccupancyMapper
+from occgrid_ism.sensor_model import SensorModel
+import pytest
+
+
+def test_update_adds_and_clamps_and_reset_clears():
+    grid = LogOddsGrid(GridSpec(0.1, 4, 3))
+    assert np.all(grid.occupancy_data() == -1)
+    grid.update(np.array([0, 5]), np.array([0.5, -0.25]))
+    assert grid.log_odds[0] == pytest.approx(0.5) and grid.log_odds[5] == pytest.approx(-0.25)
+    for _ in range(100):
+        grid.update(np.array([0, 5]), np.array([1.0, -1.0]))
+    assert grid.probability().reshape(-1)[0] == pytest.approx(0.97, abs=1e-6)
+    assert grid.probability().reshape(-1)[5] == pytest.approx(0.12, abs=1e-6)
+    data = grid.occupancy_data()
+    assert data.dtype == np.int8 and data[0] == 97 and data[5] == 12
+    assert np.all(np.delete(data, [0, 5]) == -1)
+    grid.reset()
+    assert np.all(grid.occupancy_data() == -1) and np.all(grid.log_odds == 0)
+
+
+def test_non_finite_update_changes_nothing():
+    grid = LogOddsGrid(GridSpec(0.1, 4, 3))
+    grid.update(np.array([1]), np.array([0.3]))
+    before = grid.log_odds.copy()
+    with pytest.raises(ValueError):
+        grid.update(np.array([1, 2]), np.array([0.1, np.nan]))
+    np.testing.assert_array_equal(grid.log_odds, before)
+    assert not grid.observed[2]
+
+
+@pytest.mark.parametrize('kwargs, name', [
+    ({'resolution': 0.0, 'width': 3, 'height': 3}, 'resolution'),
+    ({'resolution': 0.1, 'width': 0, 'height': 3}, 'width'),
+    ({'resolution': 0.1, 'width': 3, 'height': 2.5}, 'height'),
+    ({'resolution': 0.1, 'width': 3, 'height': 3, 'origin_x': math.inf}, 'origin_x'),
+])
+def test_grid_spec_validation(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        GridSpec(**kwargs)
+
+
+def test_mapper_integrate_equals_footprint_plus_ism_plus_fusion():
+    spec = GridSpec(0.05, 80, 120, -2.0, 0.0)
+    model = SensorModel(math.radians(20), 0.9, 0.03, 0.01, 5.5, 0.05, 0.05, 5.0)
+    mapper = OccupancyMapper(spec, ism='sectoral', sectors=3, prior=0.05)
+    pose = (0.0, 0.1, math.pi / 2)
+    expected = np.zeros(spec.size)
+    fp = Footprint.from_grid(spec, pose, model)
+    for z in (3.0, 3.05, math.inf):
+        n = mapper.integrate(model, pose, z)
+        assert n == len(fp)
+        llr = sectoral_ism(model, fp, model.z_max if z == math.inf else z, 0.05, 3)
+        expected[fp.cells] = np.clip(expected[fp.cells] + llr, logit(0.12), logit(0.97))
+    np.testing.assert_allclose(mapper.grid.log_odds, expected, atol=1e-5)
+    assert mapper.footprint(model, pose) is mapper.footprint(model, pose)
+    with pytest.raises(ValueError, match='z='):
+        mapper.integrate(model, pose, float('nan'))
+
+
+@pytest.mark.parametrize('kwargs, name', [
+    ({'ism': 'fast'}, 'ism'), ({'sectors': 0}, 'sectors'), ({'prior': 1.0}, 'prior'),
+    ({'ring_width': -1.0}, 'ring_width'),
+])
+def test_mapper_validation(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        OccupancyMapper(GridSpec(0.1, 3, 3), **kwargs)

@@ -1,0 +1,11 @@
+"""Docstring style: ament_pep257 over the package."""
+
+from ament_pep257.main import main
+import pytest
+
+
+@pytest.mark.linter
+@pytest.mark.pep257
+def test_pep257():
+    rc = main(argv=['occgrid_ism', 'test', 'bench', 'scripts'])
+    assert rc == 0, 'Found code style errors / warnings'
