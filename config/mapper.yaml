@@ -1,0 +1,23 @@
+# ism_mapper for the built-in demo: the paper's section VI experiment (scan_simulator.yaml).
+# ros2 run occgrid_ism ism_mapper --ros-args --params-file config/mapper.yaml
+ism_mapper:
+  ros__parameters:
+    frame_id: map
+    resolution: 0.02          # metres, the paper's 2 cm cells
+    width: 500                # 10 m wide, x in [-5, 5]
+    height: 500               # 10 m deep, y in [0, 10]
+    origin: [-5.0, 0.0]
+    ism: sectoral
+    sectors: 3                # the paper's B = 3
+    prior: 0.02               # chosen by measurement, see EVALUATION.md
+    clamp_min: 0.12
+    clamp_max: 0.97
+    ring_width: 0.0           # 0 = resolution
+    publish_rate: 2.0
+    map_path: out/map
+    sensors:
+      names: [scanner]
+      scanner:
+        topic: range
+        preset: paper
+        pose_topic: sensor_pose

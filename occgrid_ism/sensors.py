@@ -1,0 +1,99 @@
+"""Sensor presets from datasheets, and multi-segment devices expanded into single sensors.
+
+Every value carries its source; ``ASSUMED`` marks a value no datasheet could confirm (see
+``SENSORS.md`` of the project notes), chosen as a reasonable default to be overridden.
+"""
+
+from dataclasses import dataclass, replace
+import math
+
+from occgrid_ism.sensor_model import SensorModel
+
+__all__ = ['Preset', 'PRESETS', 'MODEL_FIELDS', 'preset', 'segment_yaws']
+
+#: Fields of a preset that parameters may override, in SensorModel argument order.
+MODEL_FIELDS = ('fov', 'pd_max', 'sigma0', 'sigma_slope', 'z_max', 'sigma_miss', 'min_range',
+                'max_range')
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Datasheet facts of one device; ``None`` means "take it from the Range message"."""
+
+    name: str
+    fov: float = None
+    pd_max: float = 0.95
+    sigma0: float = 0.02
+    sigma_slope: float = 0.01
+    z_max: float = None
+    sigma_miss: float = 0.05
+    min_range: float = None
+    max_range: float = None
+    segments: int = 1
+    radiation_type: int = 1          # sensor_msgs/Range INFRARED; ULTRASOUND is 0
+    sources: str = ''
+
+    def model(self, fov=None, min_range=None, max_range=None):
+        """Build the SensorModel of one segment; arguments fill fields the preset leaves open."""
+        fov = self.fov if self.fov is not None else fov
+        r_min = self.min_range if self.min_range is not None else min_range
+        r_max = self.max_range if self.max_range is not None else max_range
+        z_max = self.z_max if self.z_max is not None else r_max
+        return SensorModel(fov / self.segments, self.pd_max, self.sigma0, self.sigma_slope, z_max,
+                           self.sigma_miss, r_min, r_max)
+
+    def with_overrides(self, **fields):
+        """Return a copy with the given (non-None) fields replaced."""
+        return replace(self, **{k: v for k, v in fields.items() if v is not None})
+
+
+_DEG = math.pi / 180.0
+
+PRESETS = {p.name: p for p in (
+    Preset('generic', sources='FOV and range limits from each Range message; pd_max, sigma0, '
+           'sigma_slope, sigma_miss ASSUMED'),
+    Preset('paper', fov=15 * _DEG, pd_max=0.95, sigma0=0.02, sigma_slope=0.005, z_max=10.0,
+           min_range=0.05, max_range=10.0,
+           sources='Dia et al. MTNS 2018 section VI: 15 deg FOV; noise and PD_max ASSUMED'),
+    Preset('vl53l0x', fov=25 * _DEG, pd_max=0.9, sigma0=0.01, sigma_slope=0.03, z_max=2.0,
+           min_range=0.03, max_range=2.0,
+           sources='ST DocID029104: 25 deg FOV, up to 2 m, 940 nm; min 30 mm unconfirmed; '
+           '~3% accuracy unofficial (sigma_slope); pd_max ASSUMED'),
+    Preset('teraranger_one', fov=3 * _DEG, pd_max=0.99, sigma0=0.04, sigma_slope=0.0,
+           z_max=14.0, min_range=0.2, max_range=14.0,
+           sources='TR One manual v1.0.0: 3 deg (driver uses 0.0593 rad), 0.2-14 m, +-4 cm; '
+           'pd_max ASSUMED'),
+    Preset('leddar_vu8_20', fov=20 * _DEG, segments=8, pd_max=0.9, sigma0=0.05,
+           sigma_slope=0.005, z_max=20.0, min_range=0.1, max_range=20.0,
+           sources='LeddarVu 54A0028: 20 deg, 8 segments; range, accuracy, pd_max ASSUMED'),
+    Preset('leddar_vu8_48', fov=48 * _DEG, segments=8, pd_max=0.9, sigma0=0.05,
+           sigma_slope=0.005, z_max=20.0, min_range=0.1, max_range=20.0,
+           sources='LeddarVu 54A0028: 48 deg, 8 segments; range, accuracy, pd_max ASSUMED'),
+    Preset('leddar_vu8_100', fov=100 * _DEG, segments=8, pd_max=0.9, sigma0=0.05,
+           sigma_slope=0.005, z_max=20.0, min_range=0.1, max_range=20.0,
+           sources='LeddarVu 54A0028: 100 deg, 8 segments, up to ~39 Hz; range, accuracy, '
+           'pd_max ASSUMED'),
+    Preset('leddar_m16', fov=45 * _DEG, segments=16, pd_max=0.9, sigma0=0.05,
+           sigma_slope=0.005, z_max=30.0, min_range=0.1, max_range=30.0,
+           sources='LeddarTech white paper: beam options 9-95 deg, 45 deg taken; 16 segments; '
+           'range, accuracy, pd_max ASSUMED'),
+    Preset('mb1242', fov=30 * _DEG, pd_max=0.9, sigma0=0.01, sigma_slope=0.01, z_max=7.65,
+           min_range=0.2, max_range=7.65, radiation_type=0,
+           sources='I2CXL-MaxSonar-EZ datasheet: 0.20-7.65 m, 1 cm steps, 42 kHz; no single beam '
+           'angle, 30 deg ASSUMED; pd_max ASSUMED'),
+)}
+
+
+def preset(name):
+    """Return the preset ``name``, or raise a ValueError listing the known ones."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f'preset={name!r} is unknown; known presets: '
+                         f'{", ".join(sorted(PRESETS))}') from None
+
+
+def segment_yaws(fov, segments):
+    """Yaw offset of each segment's axis from the device axis, most clockwise segment first."""
+    width = fov / segments
+    return [-fov / 2.0 + (i + 0.5) * width for i in range(segments)]

@@ -1,0 +1,32 @@
+"""In-process rclpy helpers: a private context, an executor, waiting with timeouts."""
+
+import contextlib
+import os
+import time
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+
+
+@contextlib.contextmanager
+def ros_context():
+    """Yield ``(context, executor)`` on this test run's own ROS_DOMAIN_ID, then shut down."""
+    context = Context()
+    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        yield context, executor
+    finally:
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+
+
+def spin_until(executor, predicate, timeout=10.0):
+    """Spin ``executor`` until ``predicate()`` is true; return whether it became true."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=0.02)
+    return bool(predicate())

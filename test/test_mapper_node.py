@@ -1,0 +1,221 @@
+"""ism_mapper in-process: readings in, map out, bad readings counted, services."""
+
+import math
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+import numpy as np
+from occgrid_ism.footprint import Footprint
+from occgrid_ism.grid import GridSpec
+from occgrid_ism.ism import sectoral_ism
+from occgrid_ism.map_io import load_map
+from occgrid_ism.nodes.conversions import pose_msg
+from occgrid_ism.nodes.ism_mapper import IsmMapper, MAP_QOS, ParameterError
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from ros_helpers import ros_context, spin_until
+from sensor_msgs.msg import Range
+from std_srvs.srv import Trigger
+
+pytestmark = pytest.mark.ros
+
+POSE = (0.0, 0.05, math.pi / 2)
+
+
+def _params(tmp_path, **extra):
+    values = {
+        'resolution': 0.05, 'width': 60, 'height': 100, 'origin': [-1.5, 0.0],
+        'prior': 0.05, 'publish_rate': 20.0, 'map_path': str(tmp_path / 'saved'),
+        'sensors.names': ['front'], 'sensors.front.topic': 'front_range',
+        'sensors.front.preset': 'generic', 'sensors.front.pose': list(POSE),
+    }
+    values.update(extra)
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def _range(value, fov=math.radians(20), lo=0.1, hi=4.0, stamp=None):
+    msg = Range()
+    msg.header.frame_id = 'front'
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.radiation_type = Range.INFRARED
+    msg.field_of_view = float(fov)
+    msg.min_range, msg.max_range, msg.range = float(lo), float(hi), float(value)
+    return msg
+
+
+class _Harness:
+    def __init__(self, context, executor, params):
+        self.executor = executor
+        self.mapper = IsmMapper(context=context, parameter_overrides=params)
+        self.peer = Node('peer', context=context)
+        executor.add_node(self.mapper)
+        executor.add_node(self.peer)
+        self.pub = self.peer.create_publisher(Range, 'front_range', qos_profile_sensor_data)
+        self.maps = []
+        self.peer.create_subscription(OccupancyGrid, 'map', self.maps.append, MAP_QOS)
+        assert spin_until(executor, lambda: self.pub.get_subscription_count() > 0)
+
+    def send(self, *msgs):
+        fused = self.mapper.stats()['fused']
+        dropped = self.dropped()
+        for msg in msgs:
+            self.pub.publish(msg)
+        assert spin_until(self.executor, lambda: self.mapper.stats()['fused'] + self.dropped()
+                          >= fused + dropped + len(msgs))
+
+    def dropped(self, reason=None):
+        d = self.mapper.stats()['sensors']['front']['dropped']
+        return d.get(reason, 0) if reason else sum(d.values())
+
+    def latest_map(self):
+        """Wait for the published map to show what the mapper's grid holds now."""
+        current = self.mapper.mapper.grid.occupancy_data().tobytes()
+        assert spin_until(self.executor, lambda: self.maps and
+                          bytes(memoryview(self.maps[-1].data)) == current)
+        return self.maps[-1]
+
+
+@pytest.fixture
+def harness(tmp_path):
+    with ros_context() as (context, executor):
+        yield _Harness(context, executor, _params(tmp_path))
+
+
+def _expected_llr(z, prior=0.05):
+    node_spec = GridSpec(0.05, 60, 100, -1.5, 0.0)
+    from occgrid_ism.sensors import preset
+    model = preset('generic').model(math.radians(20), 0.1, 4.0)
+    fp = Footprint.from_grid(node_spec, POSE, model)
+    return fp, sectoral_ism(model, fp, z, prior, 3)
+
+
+def test_readings_become_free_and_occupied_cells_where_the_core_says(harness):
+    first = harness.latest_map()
+    assert all(v == -1 for v in first.data), 'nothing observed yet'
+    harness.send(_range(2.0))
+    grid = np.array(harness.latest_map().data, dtype=int)
+    fp, llr = _expected_llr(2.0)
+    prior_logit = 0.0
+    expected = np.rint(100 / (1 + np.exp(-(np.clip(llr + prior_logit, math.log(0.12 / 0.88),
+                                                   math.log(0.97 / 0.03)))))).astype(int)
+    np.testing.assert_array_equal(grid[fp.cells], expected)
+    assert np.all(np.delete(grid, fp.cells) == -1)
+    assert (grid[fp.cells] < 50).sum() > 100 and (grid[fp.cells] > 50).sum() > 3
+
+
+def test_late_subscriber_gets_the_map_and_inf_clears(harness):
+    harness.send(_range(2.0))
+    harness.send(*[_range(math.inf) for _ in range(5)])
+    late = []
+    harness.peer.create_subscription(OccupancyGrid, 'map', late.append, MAP_QOS)
+    assert spin_until(harness.executor, lambda: late)
+    grid = np.array(late[-1].data, dtype=int)
+    fp, _ = _expected_llr(2.0)
+    near = fp.cells[fp.ring_range[fp.ring] < 1.5]
+    assert np.all(grid[near] < 50), '+Inf readings must add free-space evidence'
+    assert harness.dropped() == 0
+
+
+@pytest.mark.parametrize('bad, reason', [
+    (_range(-math.inf), 'too_close'), (_range(math.nan), 'invalid'),
+    (_range(7.0), 'out_of_range'), (_range(0.05), 'out_of_range'),
+    (_range(1.0, fov=0.0), 'bad_fov'), (_range(1.0, fov=math.nan), 'bad_fov'),
+    (_range(1.0, lo=3.0, hi=1.0), 'bad_limits'), (_range(1.0, lo=math.nan), 'bad_limits'),
+])
+def test_bad_readings_are_counted_and_change_nothing(harness, bad, reason):
+    harness.send(_range(2.0))
+    before = np.array(harness.latest_map().data)
+    log_odds = harness.mapper.mapper.grid.log_odds.copy()
+    harness.send(bad)
+    assert harness.dropped(reason) == 1
+    np.testing.assert_array_equal(harness.mapper.mapper.grid.log_odds, log_odds)
+    harness.send(_range(1.0))
+    assert harness.mapper.stats()['fused'] == 2
+    assert not np.array_equal(np.array(harness.latest_map().data), before)
+
+
+def test_save_map_writes_loadable_nav2_files_and_reset_clears(harness, tmp_path):
+    harness.send(_range(2.0), _range(2.0))
+    client = harness.peer.create_client(Trigger, 'ism_mapper/save_map')
+    assert client.wait_for_service(timeout_sec=5.0)
+    future = client.call_async(Trigger.Request())
+    assert spin_until(harness.executor, future.done)
+    assert future.result().success and 'saved.pgm' in future.result().message
+    meta, image = load_map(str(tmp_path / 'saved.yaml'))
+    assert meta['resolution'] == pytest.approx(0.05) and meta['mode'] == 'trinary'
+    assert meta['origin'][:2] == [-1.5, 0.0]
+    assert image.shape == (100, 60)
+    p = harness.mapper.mapper.probability()
+    observed = harness.mapper.mapper.grid.observed.reshape(100, 60)
+    assert np.all(image[~observed] == 205)
+    assert np.all(image[observed & (p >= 0.65)] == 0)
+    assert np.all(image[observed & (p <= 0.25)] == 254)
+    assert (image == 254).sum() > 50 and (image == 0).sum() > 0
+    assert not list(tmp_path.glob('.*.tmp')), 'no temporary file left behind'
+
+    reset = harness.peer.create_client(Trigger, 'ism_mapper/reset')
+    future = reset.call_async(Trigger.Request())
+    assert spin_until(harness.executor, future.done) and future.result().success
+    assert spin_until(harness.executor, lambda: all(v == -1 for v in harness.maps[-1].data))
+
+
+def test_pose_topic_pairing(tmp_path):
+    params = _params(tmp_path, **{'sensors.front.pose': [math.nan],
+                                  'sensors.front.pose_topic': 'front_pose'})
+    with ros_context() as (context, executor):
+        h = _Harness(context, executor, params)
+        pose_pub = h.peer.create_publisher(PoseStamped, 'front_pose', qos_profile_sensor_data)
+        assert spin_until(executor, lambda: pose_pub.get_subscription_count() > 0)
+        stamp = h.peer.get_clock().now()
+        early = _range(2.0, stamp=(stamp - rclpy_duration(1.0)).to_msg())
+        ps = PoseStamped()
+        ps.header.stamp = stamp.to_msg()
+        ps.pose = pose_msg(*POSE)
+        pose_pub.publish(ps)
+        assert spin_until(executor, lambda: h.mapper._pose_sources['front_pose'].newest())
+        h.send(early)                          # older than any pose: dropped
+        assert h.dropped('no_pose') == 1
+        h.send(_range(2.0, stamp=(stamp + rclpy_duration(0.05)).to_msg()))
+        assert h.mapper.stats()['fused'] == 1
+        grid = np.array(h.latest_map().data, dtype=int)
+        fp, _ = _expected_llr(2.0)
+        assert np.all(grid[fp.cells] >= 0)
+        # A reading newer than every pose waits for one; when the next pose comes, the latest
+        # pose at or before the reading is 0.5 s old, beyond the tolerance: dropped.
+        h.pub.publish(_range(2.0, stamp=(stamp + rclpy_duration(0.5)).to_msg()))
+        assert spin_until(executor, lambda: h.mapper.sensors[0].pending)
+        ps.header.stamp = (stamp + rclpy_duration(1.0)).to_msg()
+        pose_pub.publish(ps)
+        assert spin_until(executor, lambda: h.dropped('no_pose') == 2)
+
+
+def rclpy_duration(seconds):
+    """Return an rclpy Duration."""
+    from rclpy.duration import Duration
+    return Duration(seconds=seconds)
+
+
+@pytest.mark.parametrize('extra, needle', [
+    ({'ism': 'fancy'}, "'ism'"), ({'sensors.front.preset': 'sonar9000'}, 'preset'),
+    ({'sensors.front.pose': [1.0, 2.0]}, 'pose'), ({'resolution': -1.0}, 'resolution'),
+    ({'sensors.names': ['']}, 'sensors.names'), ({'sensors.names': []}, 'sensors.names'), ({'sensors.front.pd_max': 1.5}, 'pd_max'),
+])
+def test_bad_parameters_raise_naming_the_parameter(tmp_path, extra, needle):
+    with ros_context() as (context, _):
+        with pytest.raises(ParameterError, match=needle):
+            IsmMapper(context=context, parameter_overrides=_params(tmp_path, **extra))
+
+
+def test_multi_segment_device_expands_to_one_sensor_per_segment(tmp_path):
+    params = _params(tmp_path, **{'sensors.front.preset': 'leddar_vu8_48'})
+    with ros_context() as (context, _):
+        node = IsmMapper(context=context, parameter_overrides=params)
+        topics = [s.topic for s in node.sensors]
+        assert topics == [f'front_range/segment_{i}' for i in range(8)]
+        yaws = [s.pose_value[2] - POSE[2] for s in node.sensors]
+        np.testing.assert_allclose(np.diff(yaws), math.radians(6.0))
+        assert yaws[0] == pytest.approx(-math.radians(21.0))
+        node.destroy_node()
