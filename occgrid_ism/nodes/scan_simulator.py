@@ -1,0 +1,180 @@
+"""scan_simulator: a scanning nearest-target sensor against a scene, publishing Range readings."""
+
+import math
+import os
+import signal
+import sys
+
+from ament_index_python.packages import get_package_share_directory
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import Range
+
+from occgrid_ism.grid import GridSpec
+from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
+from occgrid_ism.nodes.ism_mapper import MAP_QOS, ParameterError
+from occgrid_ism.scene import load_scene, SceneError
+from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
+from occgrid_ism.simulator import sample_reading
+
+PATTERNS = ('sweep', 'loop', 'back_and_forth')
+
+
+def default_scene_file():
+    """Path of the packaged demo scene."""
+    return os.path.join(get_package_share_directory('occgrid_ism'), 'config', 'scenes',
+                        'paper_two_targets.yaml')
+
+
+def scan_yaw(start_yaw, step, steps, pattern, k):
+    """Yaw of acquisition ``k`` (0-based), or None once a single sweep is over."""
+    if pattern == 'sweep':
+        return None if k >= steps else start_yaw + k * step
+    if pattern == 'loop':
+        return start_yaw + (k % steps) * step
+    period = max(2 * steps - 2, 1)
+    j = k % period
+    return start_yaw + (j if j < steps else period - j) * step
+
+
+class ScanSimulator(Node):
+    """Publish simulated Range readings of a scanning sensor, its pose and the true scene."""
+
+    def __init__(self, **kwargs):
+        super().__init__('scan_simulator', **kwargs)
+        d = self._declare
+        scene_file = d('scene_file', '', 'Scene YAML; empty = the packaged demo scene')
+        self.frame_id = d('frame_id', 'map', 'Frame of the scene and the poses')
+        preset_name = d('preset', 'paper', f'Sensor preset, one of {sorted(PRESETS)}')
+        overrides = {}
+        for field in MODEL_FIELDS:
+            value = d(field, math.nan, f'Override of the preset {field}; NaN keeps it')
+            if not math.isnan(value):
+                overrides[field] = value
+        self.pose = list(d('pose', [0.0, 0.0, math.pi / 2], 'Start x, y, yaw of the sensor'))
+        self.yaw_step = math.radians(d('yaw_step_deg', -1.0,
+                                       'Yaw change per acquisition, degrees (negative = '
+                                       'clockwise)', -180.0, 180.0))
+        self.steps = d('steps', 16, 'Acquisitions per sweep', 1, 100000)
+        self.pattern = d('pattern', 'sweep', f'Scan pattern, one of {PATTERNS}')
+        self.rate = d('rate', 10.0, 'Acquisitions per second', 0.01, 10000.0)
+        seed = d('seed', 0, 'Random seed', 0, 2 ** 31 - 1)
+        self.miss_as_inf = d('miss_as_inf', False, 'Report a miss as +Inf instead of ~z_max')
+        self.exit_after_sweep = d('exit_after_sweep', False, 'Exit once a sweep is published')
+        self.ring_width = d('ring_width', 0.02, '"Same distance" of the nearest targets, m',
+                            1e-4, 10.0)
+        map_resolution = d('map_resolution', 0.02, 'Cell edge of scene_map, metres', 0.001, 1.0)
+        if self.pattern not in PATTERNS:
+            raise ParameterError(f"parameter 'pattern' is {self.pattern!r}; allowed: {PATTERNS}")
+        if len(self.pose) != 3 or not all(math.isfinite(v) for v in self.pose):
+            raise ParameterError(f"parameter 'pose' is {self.pose!r}; allowed: x, y, yaw")
+        try:
+            self.device = preset(preset_name).with_overrides(**overrides)
+            if self.device.fov is None or self.device.max_range is None:
+                raise ValueError(f'preset={preset_name!r} leaves the FOV or range open; '
+                                 'set fov, min_range and max_range')
+            self.model = self.device.model(self.device.fov, self.device.min_range,
+                                           self.device.max_range)
+        except ValueError as exc:
+            raise ParameterError(f'sensor parameters: {exc}') from None
+        try:
+            self.scene = load_scene(scene_file or default_scene_file())
+        except SceneError as exc:
+            raise ParameterError(f"parameter 'scene_file': {exc}") from None
+        self.rng = np.random.default_rng(seed)
+        self.k = 0
+        self.done = False
+        segments = self.device.segments
+        self.offsets = segment_yaws(self.device.fov, segments) if segments > 1 else [0.0]
+        topics = ['range'] if segments == 1 else [f'range/segment_{i}' for i in range(segments)]
+        self.range_pubs = [self.create_publisher(Range, t, qos_profile_sensor_data)
+                           for t in topics]
+        self.pose_pub = self.create_publisher(PoseStamped, 'sensor_pose', qos_profile_sensor_data)
+        self.map_pub = self.create_publisher(OccupancyGrid, 'scene_map', MAP_QOS)
+        xmin, ymin, xmax, ymax = self.scene.bounds
+        spec = GridSpec(map_resolution, max(1, round((xmax - xmin) / map_resolution)),
+                        max(1, round((ymax - ymin) / map_resolution)), xmin, ymin, self.frame_id)
+        truth = self.scene.occupancy(spec).reshape(-1)
+        self.map_pub.publish(occupancy_grid_msg(spec, np.where(truth, 100, 0).astype(np.int8),
+                                                self.get_clock().now().to_msg()))
+        self.create_timer(1.0 / self.rate, self.acquire)
+        self.get_logger().info(f'scene {self.scene.name!r}, preset {preset_name!r}, '
+                               f'{self.steps} steps of {math.degrees(self.yaw_step):+.2f} deg, '
+                               f'{self.pattern}, {self.rate} Hz')
+
+    def _declare(self, name, default, description, lo=None, hi=None):
+        descriptor = ParameterDescriptor(description=description)
+        if lo is not None and isinstance(default, float):
+            descriptor.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
+        elif lo is not None and isinstance(default, int) and not isinstance(default, bool):
+            descriptor.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
+        try:
+            return self.declare_parameter(name, default, descriptor).value
+        except Exception as exc:  # rclpy raises several types for out-of-range and bad types
+            raise ParameterError(f'parameter {name!r}: {exc}') from None
+
+    def acquire(self):
+        """Timer: one acquisition (every segment), then turn the sensor."""
+        yaw = scan_yaw(self.pose[2], self.yaw_step, self.steps, self.pattern, self.k)
+        if yaw is None:
+            self.done = True
+            return
+        stamp = self.get_clock().now().to_msg()
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = stamp, self.frame_id
+        pose.pose = pose_msg(self.pose[0], self.pose[1], yaw)
+        self.pose_pub.publish(pose)
+        for pub, offset in zip(self.range_pubs, self.offsets):
+            z, _, _, _ = sample_reading(self.scene, self.model,
+                                        (self.pose[0], self.pose[1], yaw + offset), self.rng,
+                                        self.ring_width, self.miss_as_inf)
+            msg = Range()
+            msg.header.stamp = stamp
+            msg.header.frame_id = 'scanner'
+            msg.radiation_type = self.device.radiation_type
+            msg.field_of_view = float(self.model.fov)
+            msg.min_range = float(self.model.r_min)
+            msg.max_range = float(self.model.r_max)
+            msg.variance = float(self.model.sigma(min(z, self.model.r_max)) ** 2)
+            msg.range = float(min(z, self.model.r_max)) if math.isfinite(z) else z
+            pub.publish(msg)
+        self.k += 1
+
+
+def main(args=None):
+    """Run scan_simulator; exit 0 after a sweep (exit_after_sweep) or on SIGINT/SIGTERM."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    try:
+        node = ScanSimulator()
+    except ParameterError as exc:
+        rclpy.logging.get_logger('scan_simulator').fatal(str(exc))
+        rclpy.try_shutdown()
+        return 1
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not stop and not (node.done and node.exit_after_sweep):
+            executor.spin_once(timeout_sec=0.1)
+        if node.done:
+            node.get_logger().info(f'sweep over: {node.k} acquisitions published')
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
