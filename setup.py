@@ -29,6 +29,7 @@ setup(
             'ism_mapper = occgrid_ism.nodes.ism_mapper:main',
             'scan_simulator = occgrid_ism.nodes.scan_simulator:main',
             'evaluate_map = occgrid_ism.evaluation:main',
+            'bringup_monitor = occgrid_ism.nodes.bringup_monitor:main',
         ],
     },
 )

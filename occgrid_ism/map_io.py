@@ -28,7 +28,8 @@ def atomic_write(path, data):
 
 
 def save_map(map_path, probability, observed, spec, occupied_thresh=0.65, free_thresh=0.25):
-    """Write ``<map_path>.pgm`` and ``<map_path>.yaml`` as nav2 map_server reads them.
+    """
+    Write ``<map_path>.pgm`` and ``<map_path>.yaml`` as nav2 map_server reads them.
 
     Parameters
     ----------

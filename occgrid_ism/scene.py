@@ -1,4 +1,5 @@
-"""Scenes: targets as boxes, circles, segments, polylines and polygons; exact ray casting.
+"""
+Scenes: targets as boxes, circles, segments, polylines and polygons; exact ray casting.
 
 A scene file (YAML) reads::
 
@@ -47,7 +48,8 @@ def _pair(target, key, where, positive=False):
 
 
 class Scene:
-    """Targets of a 2D world: line segments (outlines) and circles, plus filled regions.
+    """
+    Targets of a 2D world: line segments (outlines) and circles, plus filled regions.
 
     Parameters
     ----------
@@ -110,7 +112,8 @@ class Scene:
         self.polygons = polygons
 
     def ray_distances(self, origin, angles):
-        """Exact distance along each ray to the first target surface (``inf`` for none).
+        """
+        Exact distance along each ray to the first target surface (``inf`` for none).
 
         Parameters
         ----------
@@ -151,7 +154,8 @@ class Scene:
         return best
 
     def occupancy(self, spec):
-        """Ground truth raster for a grid: True where a cell holds target (inside or on a surface).
+        """
+        Ground truth raster for a grid: True where a cell holds target (inside or on a surface).
 
         Returns
         -------

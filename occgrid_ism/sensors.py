@@ -1,4 +1,5 @@
-"""Sensor presets from datasheets, and multi-segment devices expanded into single sensors.
+"""
+Sensor presets from datasheets, and multi-segment devices expanded into single sensors.
 
 Every value carries its source; ``ASSUMED`` marks a value no datasheet could confirm (see
 ``SENSORS.md`` of the project notes), chosen as a reasonable default to be overridden.

@@ -8,7 +8,8 @@ __all__ = ['nearest_targets', 'sample_reading']
 
 
 def nearest_targets(scene, model, pose, ring_width, rays=2048):
-    """Nearest distance ``r*`` and detection probability ``PD`` of a sensor at ``pose``.
+    """
+    Nearest distance ``r*`` and detection probability ``PD`` of a sensor at ``pose``.
 
     The FOV is cut into ``rays`` equal angular bins, each cast exactly at its centre. The
     nearest target set's cross section (eq 9) is made of the bins whose surface lies within
@@ -35,12 +36,15 @@ def nearest_targets(scene, model, pose, ring_width, rays=2048):
 
 
 def sample_reading(scene, model, pose, rng, ring_width, miss_as_inf=False):
-    """Sample one reading: a detection ``N(r*, sigma(r*))`` with probability PD, else a miss.
+    """
+    Sample one reading: a detection ``N(r*, sigma(r*))`` with probability PD, else a miss.
 
     Parameters
     ----------
     scene : Scene
+        The targets.
     model : SensorModel
+        The sensor (eq 7-16).
     pose : tuple of float
         ``(x, y, yaw)`` of the sensor.
     rng : numpy.random.Generator or seed

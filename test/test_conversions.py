@@ -4,11 +4,10 @@ import math
 
 from builtin_interfaces.msg import Time
 import numpy as np
-import pytest
-
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.nodes.conversions import (classify_range, occupancy_grid_msg, pose_msg,
                                            pose_xyyaw)
+import pytest
 
 
 @pytest.mark.parametrize('value, expected', [

@@ -186,7 +186,7 @@ def test_pose_topic_pairing(tmp_path):
         # A reading newer than every pose waits for one; when the next pose comes, the latest
         # pose at or before the reading is 0.5 s old, beyond the tolerance: dropped.
         h.pub.publish(_range(2.0, stamp=(stamp + rclpy_duration(0.5)).to_msg()))
-        assert spin_until(executor, lambda: h.mapper.sensors[0].pending)
+        assert spin_until(executor, lambda: h.mapper.sensors[0].pending, timeout=0.15)
         ps.header.stamp = (stamp + rclpy_duration(1.0)).to_msg()
         pose_pub.publish(ps)
         assert spin_until(executor, lambda: h.dropped('no_pose') == 2)
@@ -201,7 +201,8 @@ def rclpy_duration(seconds):
 @pytest.mark.parametrize('extra, needle', [
     ({'ism': 'fancy'}, "'ism'"), ({'sensors.front.preset': 'sonar9000'}, 'preset'),
     ({'sensors.front.pose': [1.0, 2.0]}, 'pose'), ({'resolution': -1.0}, 'resolution'),
-    ({'sensors.names': ['']}, 'sensors.names'), ({'sensors.names': []}, 'sensors.names'), ({'sensors.front.pd_max': 1.5}, 'pd_max'),
+    ({'sensors.names': ['']}, 'sensors.names'), ({'sensors.names': []}, 'sensors.names'),
+    ({'sensors.front.pd_max': 1.5}, 'pd_max'),
 ])
 def test_bad_parameters_raise_naming_the_parameter(tmp_path, extra, needle):
     with ros_context() as (context, _):

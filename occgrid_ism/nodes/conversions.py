@@ -14,7 +14,8 @@ DROP_REASONS = ('too_close', 'invalid', 'out_of_range', 'bad_limits', 'bad_fov',
 
 
 def classify_range(value, min_range, max_range):
-    """Classify a Range reading per REP 117.
+    """
+    Classify a Range reading per REP 117.
 
     Parameters
     ----------

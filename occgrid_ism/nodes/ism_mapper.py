@@ -9,23 +9,24 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, qos_profile_sensor_data,
-                       ReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import Range
-from std_srvs.srv import Trigger
-
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.map_io import save_map
 from occgrid_ism.mapping import DEFAULT_PRIOR, ISM_KINDS, OccupancyMapper
 from occgrid_ism.nodes.conversions import (classify_range, DROP_REASONS, occupancy_grid_msg,
                                            pose_xyyaw, stamp_ns)
 from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
+                       ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import Range
+from std_msgs.msg import UInt64
+from std_srvs.srv import Trigger
+
 
 #: Latched map: a subscriber that joins late still gets the latest one (as nav2 map_server).
 MAP_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -107,6 +108,9 @@ class IsmMapper(Node):
         self._fused = 0
         self._last_warn = {}
         self.map_pub = self.create_publisher(OccupancyGrid, 'map', MAP_QOS)
+        self.received_pub = self.create_publisher(UInt64, '~/readings_received', MAP_QOS)
+        self._received = 0
+        self._published_received = 0
         for sensor in self.sensors:
             if sensor.pose_kind in ('topic', 'mount'):
                 self._pose_source(sensor.pose_value if sensor.pose_kind == 'topic'
@@ -266,7 +270,7 @@ class IsmMapper(Node):
             if sensor.pending and self._source_of(sensor) is source:
                 waiting = list(sensor.pending)
                 sensor.pending.clear()
-                for msg_range in waiting:
+                for _, msg_range in waiting:
                     self.on_range(sensor, msg_range, retry=True)
 
     def _source_of(self, sensor):
@@ -290,6 +294,7 @@ class IsmMapper(Node):
 
     def _drop(self, sensor, reason, detail=''):
         sensor.dropped[reason] += 1
+        self._received += 1
         now = time.monotonic()
         key = (sensor.name, reason)
         if now - self._last_warn.get(key, -math.inf) >= 5.0:
@@ -326,7 +331,7 @@ class IsmMapper(Node):
             source = self._source_of(sensor)
             newest = source.newest()
             if not retry and (newest is None or t_ns > newest):
-                sensor.pending.append(msg)       # its pose may still be on the way
+                sensor.pending.append((time.monotonic(), msg))   # its pose may be on the way
                 return None
             return self._drop(sensor, 'no_pose', f'stamp {t_ns * 1e-9:.3f}')
         try:
@@ -336,25 +341,18 @@ class IsmMapper(Node):
             return self._drop(sensor, 'rejected', str(exc))
         sensor.accepted += 1
         self._fused += 1
+        self._received += 1
         self._dirty = True
         self._busy_s += time.perf_counter() - start
         return None
 
     def expire_pending(self):
-        """Drop readings that waited longer than the pose tolerance."""
+        """Fuse or drop readings that waited for a pose longer than the pose tolerance."""
+        deadline = time.monotonic() - max(self.pose_tolerance, 0.2)
         for sensor in self.sensors:
-            source = self._source_of(sensor)
-            while sensor.pending:
-                msg = sensor.pending[0]
-                newest = source.newest()
-                if newest is not None and stamp_ns(msg.header.stamp) <= newest:
-                    sensor.pending.popleft()
-                    self.on_range(sensor, msg, retry=True)
-                elif len(sensor.pending) > 128:
-                    sensor.pending.popleft()
-                    self._drop(sensor, 'no_pose', 'no pose arrived')
-                else:
-                    break
+            while sensor.pending and sensor.pending[0][0] < deadline:
+                _, msg = sensor.pending.popleft()
+                self.on_range(sensor, msg, retry=True)
 
     # -- map output ---------------------------------------------------------------------------
 
@@ -363,12 +361,14 @@ class IsmMapper(Node):
         msg = occupancy_grid_msg(self.spec, self.mapper.grid.occupancy_data(),
                                  self.get_clock().now().to_msg())
         self.map_pub.publish(msg)
+        self.received_pub.publish(UInt64(data=self._received))
         self._dirty = False
 
     def publish_if_changed(self):
         """Timer: publish when a reading changed the map."""
         self.expire_pending()
-        if self._dirty:
+        if self._dirty or self._received != self._published_received:
+            self._published_received = self._received
             self.publish_map()
 
     def save(self):

@@ -9,6 +9,12 @@ from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 import numpy as np
+from occgrid_ism.grid import GridSpec
+from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
+from occgrid_ism.nodes.ism_mapper import MAP_QOS, ParameterError
+from occgrid_ism.scene import load_scene, SceneError
+from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
+from occgrid_ism.simulator import sample_reading
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -16,13 +22,8 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Range
+from std_msgs.msg import UInt64
 
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
-from occgrid_ism.nodes.ism_mapper import MAP_QOS, ParameterError
-from occgrid_ism.scene import load_scene, SceneError
-from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
-from occgrid_ism.simulator import sample_reading
 
 PATTERNS = ('sweep', 'loop', 'back_and_forth')
 
@@ -34,7 +35,7 @@ def default_scene_file():
 
 
 def scan_yaw(start_yaw, step, steps, pattern, k):
-    """Yaw of acquisition ``k`` (0-based), or None once a single sweep is over."""
+    """Yaw of acquisition ``k`` (0-based); None once a single sweep is over."""
     if pattern == 'sweep':
         return None if k >= steps else start_yaw + k * step
     if pattern == 'loop':
@@ -63,11 +64,15 @@ class ScanSimulator(Node):
                                        'Yaw change per acquisition, degrees (negative = '
                                        'clockwise)', -180.0, 180.0))
         self.steps = d('steps', 16, 'Acquisitions per sweep', 1, 100000)
+        self.sweeps = d('sweeps', 1, 'Sweeps of the sweep pattern, each from the start', 1,
+                        100000)
         self.pattern = d('pattern', 'sweep', f'Scan pattern, one of {PATTERNS}')
         self.rate = d('rate', 10.0, 'Acquisitions per second', 0.01, 10000.0)
         seed = d('seed', 0, 'Random seed', 0, 2 ** 31 - 1)
         self.miss_as_inf = d('miss_as_inf', False, 'Report a miss as +Inf instead of ~z_max')
         self.exit_after_sweep = d('exit_after_sweep', False, 'Exit once a sweep is published')
+        self.wait_for_subscribers = d('wait_for_subscribers', True,
+                                      'Start scanning once range and sensor_pose have readers')
         self.ring_width = d('ring_width', 0.02, '"Same distance" of the nearest targets, m',
                             1e-4, 10.0)
         map_resolution = d('map_resolution', 0.02, 'Cell edge of scene_map, metres', 0.001, 1.0)
@@ -90,6 +95,7 @@ class ScanSimulator(Node):
             raise ParameterError(f"parameter 'scene_file': {exc}") from None
         self.rng = np.random.default_rng(seed)
         self.k = 0
+        self.sent = 0
         self.done = False
         segments = self.device.segments
         self.offsets = segment_yaws(self.device.fov, segments) if segments > 1 else [0.0]
@@ -98,6 +104,7 @@ class ScanSimulator(Node):
                            for t in topics]
         self.pose_pub = self.create_publisher(PoseStamped, 'sensor_pose', qos_profile_sensor_data)
         self.map_pub = self.create_publisher(OccupancyGrid, 'scene_map', MAP_QOS)
+        self.done_pub = self.create_publisher(UInt64, '~/sweep_done', MAP_QOS)
         xmin, ymin, xmax, ymax = self.scene.bounds
         spec = GridSpec(map_resolution, max(1, round((xmax - xmin) / map_resolution)),
                         max(1, round((ymax - ymin) / map_resolution)), xmin, ymin, self.frame_id)
@@ -122,9 +129,21 @@ class ScanSimulator(Node):
 
     def acquire(self):
         """Timer: one acquisition (every segment), then turn the sensor."""
-        yaw = scan_yaw(self.pose[2], self.yaw_step, self.steps, self.pattern, self.k)
+        if self.wait_for_subscribers and self.k == 0 and not self.done:
+            pubs = self.range_pubs + [self.pose_pub]
+            if min(p.get_subscription_count() for p in pubs) == 0:
+                return
+        if self.pattern == 'sweep':
+            yaw = scan_yaw(self.pose[2], self.yaw_step, self.steps, 'loop', self.k)
+            if self.k >= self.steps * self.sweeps:
+                yaw = None
+        else:
+            yaw = scan_yaw(self.pose[2], self.yaw_step, self.steps, self.pattern, self.k)
         if yaw is None:
-            self.done = True
+            if not self.done:
+                self.done = True
+                self.done_pub.publish(UInt64(data=self.sent))
+                self.get_logger().info(f'sweep over: {self.sent} readings published')
             return
         stamp = self.get_clock().now().to_msg()
         pose = PoseStamped()
@@ -145,6 +164,7 @@ class ScanSimulator(Node):
             msg.variance = float(self.model.sigma(min(z, self.model.r_max)) ** 2)
             msg.range = float(min(z, self.model.r_max)) if math.isfinite(z) else z
             pub.publish(msg)
+            self.sent += 1
         self.k += 1
 
 
@@ -165,8 +185,6 @@ def main(args=None):
     try:
         while rclpy.ok() and not stop and not (node.done and node.exit_after_sweep):
             executor.spin_once(timeout_sec=0.1)
-        if node.done:
-            node.get_logger().info(f'sweep over: {node.k} acquisitions published')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,157 @@
+"""
+Map quality against the scene's ground truth, and the nav2 RangeSensorLayer baseline.
+
+Metrics are computed on the cells the sensor observed: ROC AUC of occupancy, Brier score,
+free-space recall (truly free cells with P < 0.5), false-occupied rate (truly free cells with
+P >= 0.65), and per target the distance from its surface to the nearest cell with P >= 0.65.
+"""
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+from scipy.stats import rankdata
+
+__all__ = ['roc_auc', 'map_quality', 'target_errors', 'Nav2RangeBaseline', 'main']
+
+OCCUPIED_P = 0.65
+
+
+def roc_auc(truth, score):
+    """ROC AUC of ``score`` for binary ``truth`` (Mann-Whitney U, ties counted half)."""
+    truth = np.asarray(truth, dtype=bool)
+    score = np.asarray(score, dtype=float)
+    n_pos, n_neg = int(truth.sum()), int((~truth).sum())
+    if n_pos == 0 or n_neg == 0:
+        return math.nan
+    ranks = rankdata(score)
+    return float((ranks[truth].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def target_errors(probability, spec, scene, threshold=OCCUPIED_P):
+    """
+    Distance (m) from each target's surface to the nearest cell with ``P >= threshold``.
+
+    Targets are the scene's polygons and circles; ``inf`` when no cell reaches the threshold.
+    """
+    x, y = spec.cell_centers()
+    occ = probability >= threshold
+    px, py = x[occ], y[occ]
+    errors = []
+    shapes = [('polygon', p) for p in scene.polygons] + [('circle', c) for c in scene.circles]
+    for kind, shape in shapes:
+        if px.size == 0:
+            errors.append(math.inf)
+            continue
+        if kind == 'circle':
+            cx, cy, rad = shape
+            d = np.abs(np.hypot(px - cx, py - cy) - rad)
+        else:
+            d = np.full(px.shape, np.inf)
+            for (x0, y0), (x1, y1) in zip(shape, np.roll(shape, -1, axis=0)):
+                ex, ey = x1 - x0, y1 - y0
+                t = np.clip(((px - x0) * ex + (py - y0) * ey) / (ex * ex + ey * ey), 0, 1)
+                d = np.minimum(d, np.hypot(x0 + t * ex - px, y0 + t * ey - py))
+        errors.append(float(d.min()))
+    return errors
+
+
+def map_quality(probability, observed, truth):
+    """
+    Quality numbers of a map on its observed cells.
+
+    Parameters
+    ----------
+    probability : ndarray
+        Occupancy probability per cell.
+    observed : ndarray of bool
+        Cells the sensor updated.
+    truth : ndarray of bool
+        Ground truth occupancy, same shape.
+
+    Returns
+    -------
+    dict
+        ``auc``, ``brier``, ``free_recall``, ``false_occupied``, ``observed`` (cell count).
+
+    """
+    p = np.asarray(probability, dtype=float)[observed]
+    t = np.asarray(truth, dtype=bool)[observed]
+    free = ~t
+    return {
+        'auc': roc_auc(t, p),
+        'brier': float(np.mean((p - t) ** 2)) if p.size else math.nan,
+        'free_recall': float(np.mean(p[free] < 0.5)) if free.any() else math.nan,
+        'false_occupied': float(np.mean(p[free] >= OCCUPIED_P)) if free.any() else math.nan,
+        'observed': int(p.size),
+    }
+
+
+class Nav2RangeBaseline:
+    """
+    nav2 RangeSensorLayer's sonar model, with its defaults, for comparison.
+
+    ``alpha = fov / 2``, ``phi_v = 1.2 m``, ``delta = resolution``; ``gamma = 1 - (theta /
+    alpha)^2``, ``Delta(phi) = (1 - tanh(2 (phi - phi_v))) / 2``, ``lambda = Delta gamma``; the
+    sensor probability ``s(phi)`` of each FOV cell is fused by Bayes; ``+Inf`` readings are
+    ignored (nav2's default ``inflate_cone``-free, ``clear_on_max_reading: false``).
+    """
+
+    def __init__(self, spec, phi_v=1.2):
+        self.spec = spec
+        self.phi_v = phi_v
+        self.log_odds = np.zeros(spec.size)
+        self.observed = np.zeros(spec.size, dtype=bool)
+
+    def sensor_probability(self, phi, theta, alpha, r):
+        """``s(phi, theta)`` of nav2's model for a reading ``r``."""
+        delta = self.spec.resolution
+        gamma = 1.0 - (theta / alpha) ** 2
+        lam = 0.5 * (1.0 - np.tanh(2.0 * (phi - self.phi_v))) * gamma
+        s = np.full(phi.shape, 0.5)
+        a = phi < r - 2 * delta * r
+        b = ~a & (phi < r - delta * r)
+        c = ~a & ~b & (phi < r + delta * r)
+        s[a] = (1 - lam[a]) / 2
+        s[b] = lam[b] / 2 * ((phi[b] - r + 2 * delta * r) / (delta * r)) ** 2 + (1 - lam[b]) / 2
+        j = (r - phi[c]) / (delta * r)
+        s[c] = 0.5 + lam[c] / 2 * (1 - j ** 2)
+        return s
+
+    def integrate(self, footprint, fov, z):
+        """Fuse one reading over a footprint (ignored when ``z`` is not finite)."""
+        if not math.isfinite(z):
+            return
+        phi = footprint.ring_range[footprint.ring]
+        s = np.clip(self.sensor_probability(phi, footprint.bearing, fov / 2, z), 1e-3, 1 - 1e-3)
+        self.log_odds[footprint.cells] += np.log(s) - np.log1p(-s)
+        self.observed[footprint.cells] = True
+
+    def probability(self):
+        """Occupancy probability, shape (height, width)."""
+        p = 1.0 / (1.0 + np.exp(-self.log_odds))
+        return p.reshape(self.spec.height, self.spec.width)
+
+
+def main(argv=None):
+    """Evaluate a saved map (nav2 YAML + PGM is trinary; use the probability .npy if given)."""
+    from occgrid_ism.grid import GridSpec
+    from occgrid_ism.map_io import load_map
+    from occgrid_ism.scene import load_scene
+    parser = argparse.ArgumentParser(description='Map quality of a saved map against a scene.')
+    parser.add_argument('map_yaml')
+    parser.add_argument('scene')
+    args = parser.parse_args(argv)
+    meta, image = load_map(args.map_yaml)
+    spec = GridSpec(meta['resolution'], image.shape[1], image.shape[0], meta['origin'][0],
+                    meta['origin'][1])
+    probability = np.where(image == 0, 1.0, np.where(image == 254, 0.0, 0.5))
+    observed = image != 205
+    scene = load_scene(args.scene)
+    quality = map_quality(probability, observed, scene.occupancy(spec))
+    quality['target_errors_m'] = target_errors(probability, spec, scene)
+    json.dump(quality, sys.stdout, indent=2)
+    print()
+    return 0

@@ -1,0 +1,134 @@
+"""bringup_monitor: wait until the mapper fused every simulated reading, save and score the map."""
+
+import math
+import os
+import signal
+import sys
+import time
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+import numpy as np
+from occgrid_ism.evaluation import map_quality, target_errors
+from occgrid_ism.grid import GridSpec
+from occgrid_ism.nodes.conversions import pose_xyyaw
+from occgrid_ism.nodes.ism_mapper import MAP_QOS
+from occgrid_ism.nodes.scan_simulator import default_scene_file
+from occgrid_ism.render import render_map
+from occgrid_ism.scene import load_scene
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import UInt64
+from std_srvs.srv import Trigger
+
+
+class BringupMonitor(Node):
+    """Follow the scanner's and the mapper's counters; save the map when all is fused."""
+
+    def __init__(self, **kwargs):
+        super().__init__('bringup_monitor', **kwargs)
+        self.scene_file = self.declare_parameter('scene_file', '').value or default_scene_file()
+        self.timeout = self.declare_parameter('timeout', 120.0).value
+        self.out_dir = self.declare_parameter('out_dir', 'out').value
+        self.sent = None
+        self.received = 0
+        self.map_received = 0
+        self.poses = []
+        self.create_subscription(UInt64, 'scan_simulator/sweep_done', self.on_done, MAP_QOS)
+        self.create_subscription(UInt64, 'ism_mapper/readings_received', self.on_received,
+                                 MAP_QOS)
+        self.create_subscription(PoseStamped, 'sensor_pose', self.on_pose,
+                                 qos_profile_sensor_data)
+        self.save_client = self.create_client(Trigger, 'ism_mapper/save_map')
+        self.map = None
+        self.create_subscription(OccupancyGrid, 'map', self.on_map, MAP_QOS)
+
+    def on_map(self, msg):
+        self.map = msg
+
+    def on_done(self, msg):
+        self.sent = msg.data
+
+    def on_received(self, msg):
+        self.received = max(self.received, msg.data)
+        # The mapper publishes its counter right after the map that includes those readings.
+        self.map_received = self.received if self.map is not None else 0
+
+    def on_pose(self, msg):
+        pose = pose_xyyaw(msg.pose)
+        if pose not in self.poses:
+            self.poses.append(pose)
+
+
+def _report(node, start):
+    sent = '?' if node.sent is None else node.sent
+    sys.stderr.write(f'\r[occgrid_ism] readings sent {sent}, received by the mapper '
+                     f'{node.received} ({time.monotonic() - start:4.1f} s)')
+    sys.stderr.flush()
+
+
+def main(args=None):
+    """Wait, save, render and score; exit 0 when every reading was fused and the map saved."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    node = BringupMonitor()
+    start = time.monotonic()
+    last = 0.0
+    try:
+        while not stop and time.monotonic() - start < node.timeout:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if time.monotonic() - last > 0.5:
+                _report(node, start)
+                last = time.monotonic()
+            if node.sent is not None and node.received >= node.sent and node.map is not None \
+                    and node.map_received >= node.sent:
+                break
+        _report(node, start)
+        sys.stderr.write('\n')
+        if stop:
+            return 130
+        if node.sent is None or node.received < node.sent:
+            node.get_logger().error('timed out before the mapper received every reading')
+            return 2
+        if not node.save_client.wait_for_service(timeout_sec=10.0):
+            node.get_logger().error('ism_mapper/save_map is not available')
+            return 2
+        future = node.save_client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=30.0)
+        if not future.done() or not future.result().success:
+            node.get_logger().error('save_map failed')
+            return 2
+        return _summarise(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _summarise(node):
+    yaml_path = os.path.join(node.out_dir, 'map.yaml')
+    info = node.map.info
+    spec = GridSpec(info.resolution, info.width, info.height, info.origin.position.x,
+                    info.origin.position.y)
+    data = np.asarray(node.map.data, dtype=float).reshape(info.height, info.width)
+    observed = data >= 0
+    probability = np.where(observed, data / 100.0, 0.5)
+    scene = load_scene(node.scene_file)
+    quality = map_quality(probability, observed, scene.occupancy(spec))
+    errors = target_errors(probability, spec, scene)
+    png = os.path.join(node.out_dir, 'map.png')
+    render_map(png, probability, observed, spec, scene, node.poses, math.radians(15), 10.0)
+    print(f'readings fused: {node.received} of {node.sent}')
+    print(f'map quality on {quality["observed"]} observed cells: AUC {quality["auc"]:.3f}, '
+          f'Brier {quality["brier"]:.3f}, free recall {quality["free_recall"]:.3f}, '
+          f'false occupied {quality["false_occupied"]:.4f}')
+    print('target errors (m): ' + ', '.join(f'{e:.3f}' for e in errors))
+    print(f'files: {yaml_path} {os.path.join(node.out_dir, "map.pgm")} {png}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

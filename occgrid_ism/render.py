@@ -1,0 +1,46 @@
+"""The picture a user wants of a run, like the paper's Fig. 7b: map, true targets, sensor FOVs."""
+
+import io
+import math
+
+import numpy as np
+
+from occgrid_ism.map_io import atomic_write
+
+__all__ = ['render_map']
+
+
+def render_map(path, probability, observed, spec, scene=None, poses=(), fov=None, r_max=None):
+    """Write a PNG of the fused map (grey, unknown mid-grey), target outlines and FOVs."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+    shown = np.where(observed, 1.0 - probability, 0.5)
+    extent = (spec.origin_x, spec.origin_x + spec.width * spec.resolution,
+              spec.origin_y, spec.origin_y + spec.height * spec.resolution)
+    fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
+    ax.imshow(shown, origin='lower', cmap='gray', vmin=0, vmax=1, extent=extent,
+              interpolation='nearest')
+    if scene is not None:
+        for poly in scene.polygons:
+            closed = np.vstack([poly, poly[:1]])
+            ax.plot(closed[:, 0], closed[:, 1], color='tab:red', lw=1.2)
+        for cx, cy, rad in scene.circles:
+            ax.add_patch(plt.Circle((cx, cy), rad, fill=False, color='tab:red', lw=1.2))
+        for x0, y0, x1, y1 in scene.segments:
+            ax.plot([x0, x1], [y0, y1], color='tab:red', lw=0.8)
+    for x, y, yaw in poses:
+        if fov is not None and r_max is not None:
+            for edge in (yaw - fov / 2, yaw + fov / 2):
+                ax.plot([x, x + r_max * math.cos(edge)], [y, y + r_max * math.sin(edge)],
+                        color='tab:blue', lw=0.4, alpha=0.5)
+        ax.plot([x], [y], marker='^', color='tab:blue')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_title('Fused occupancy (black = occupied, white = free); red: true targets')
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format='png', bbox_inches='tight')
+    plt.close(fig)
+    atomic_write(path, buffer.getvalue())
