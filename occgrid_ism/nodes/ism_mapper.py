@@ -14,8 +14,8 @@ from occgrid_ism.map_io import save_map
 from occgrid_ism.mapping import DEFAULT_PRIOR, ISM_KINDS, OccupancyMapper
 from occgrid_ism.nodes.conversions import (classify_range, DROP_REASONS, occupancy_grid_msg,
                                            pose_xyyaw, stamp_ns)
+from occgrid_ism.nodes.parameters import declare, ParameterError
 from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -32,10 +32,6 @@ from std_srvs.srv import Trigger
 MAP_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-class ParameterError(ValueError):
-    """A parameter value the mapper cannot start with."""
 
 
 def _compose(base, offset):
@@ -131,16 +127,8 @@ class IsmMapper(Node):
 
     # -- parameters ---------------------------------------------------------------------------
 
-    def _declare(self, name, default, description, lo=None, hi=None, step=None):
-        descriptor = ParameterDescriptor(description=description)
-        if lo is not None and isinstance(default, float):
-            descriptor.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
-        elif lo is not None and isinstance(default, int) and not isinstance(default, bool):
-            descriptor.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=step or 1)]
-        try:
-            return self.declare_parameter(name, default, descriptor).value
-        except Exception as exc:  # rclpy raises several types for out-of-range and bad types
-            raise ParameterError(f'parameter {name!r}: {exc}') from None
+    def _declare(self, name, default, description, lo=None, hi=None):
+        return declare(self, name, default, description, lo, hi)
 
     def _declare_parameters(self):
         d = self._declare

@@ -11,11 +11,11 @@ from nav_msgs.msg import OccupancyGrid
 import numpy as np
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
-from occgrid_ism.nodes.ism_mapper import MAP_QOS, ParameterError
+from occgrid_ism.nodes.ism_mapper import MAP_QOS
+from occgrid_ism.nodes.parameters import declare, ParameterError
 from occgrid_ism.scene import load_scene, SceneError
 from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
 from occgrid_ism.simulator import sample_reading
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -117,15 +117,7 @@ class ScanSimulator(Node):
                                f'{self.pattern}, {self.rate} Hz')
 
     def _declare(self, name, default, description, lo=None, hi=None):
-        descriptor = ParameterDescriptor(description=description)
-        if lo is not None and isinstance(default, float):
-            descriptor.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
-        elif lo is not None and isinstance(default, int) and not isinstance(default, bool):
-            descriptor.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
-        try:
-            return self.declare_parameter(name, default, descriptor).value
-        except Exception as exc:  # rclpy raises several types for out-of-range and bad types
-            raise ParameterError(f'parameter {name!r}: {exc}') from None
+        return declare(self, name, default, description, lo, hi)
 
     def acquire(self):
         """Timer: one acquisition (every segment), then turn the sensor."""
