@@ -118,26 +118,34 @@ class LogOddsGrid:
         self.log_odds_max = float(logit(clamp_max))
         self.log_odds = np.zeros(spec.size, dtype=np.float32)
         self.observed = np.zeros(spec.size, dtype=bool)
+        #: Incremented by :meth:`reset`: lets callers know whether cells they marked observed
+        #: still are.
+        self.generation = 0
 
     def reset(self):
         """Forget everything: every cell back to unknown and unobserved."""
         self.log_odds.fill(0.0)
         self.observed.fill(False)
+        self.generation += 1
 
-    def update(self, cells, llr):
+    def update(self, cells, llr, observe=True):
         """
         Fuse one reading: add ``llr`` to the log-odds of ``cells`` (distinct), then clamp.
 
         Non-finite ``llr`` values are refused as a whole, so a bad reading cannot corrupt the
-        map.
+        map. ``observe=False`` skips marking the cells observed, for a caller that knows they
+        already are (a fixed sensor's footprint, marked since the last :meth:`reset`).
         """
-        llr = np.asarray(llr)
-        if not np.all(np.isfinite(llr)):
+        llr = np.asarray(llr, dtype=np.float32)
+        if not np.isfinite(llr).all():
             raise ValueError('llr holds non-finite values; the map was not changed')
-        value = self.log_odds[cells] + llr
-        np.clip(value, self.log_odds_min, self.log_odds_max, out=value)
+        value = self.log_odds[cells]
+        value += llr
+        np.maximum(value, self.log_odds_min, out=value)
+        np.minimum(value, self.log_odds_max, out=value)
         self.log_odds[cells] = value
-        self.observed[cells] = True
+        if observe:
+            self.observed[cells] = True
 
     def probability(self):
         """Occupancy probability of every cell (0.5 where never seen), shape (height, width)."""

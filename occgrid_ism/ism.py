@@ -27,7 +27,8 @@ import math
 import numpy as np
 from scipy.special import logsumexp
 
-__all__ = ['exact_ism', 'sectoral_ism', 'brute_force_ism', 'ism_groups']
+__all__ = ['exact_ism', 'sectoral_ism', 'brute_force_ism', 'ism_groups', 'prepare_ism',
+           'IsmPlan']
 
 _TINY = 1e-300
 
@@ -93,18 +94,33 @@ def ism_groups(footprint, model, sectors=None):
     return result
 
 
-class _Prepared:
+class IsmPlan:
     """
-    Everything about one (footprint, model, grouping, prior) that does not depend on ``z``.
+    The ISM of one footprint, model, grouping and prior, ready for any reading ``z``.
 
-    The ISM of a reading then costs a few passes over the rings and one affine evaluation per
-    item (a group when the prior is uniform, else a cell): fixed sensors pay this once.
+    Everything that does not depend on ``z`` is computed once here; a reading then costs a few
+    passes over the rings and one affine evaluation per item (a group when the prior is uniform,
+    else a cell). Fixed sensors keep their plan. Build it with :func:`prepare_ism`.
+
+    Per item ``i`` of ring ``R`` (eq 24/29 for a cell, eq 34-36 for a sector-ring)::
+
+        p(z | o(i)) ~ C_R + B_R (1 - h_i) + A_R h_i
+        p(z | e(i)) ~ C_R + B_R w_i + A_R m_i + Q_R / E_i
+
+    with ``B_R = P1_R b``, ``A_R = P1_R a_R``, ``C_R`` the sum of ``P1 S`` over the rings
+    before ``R`` and ``Q_R`` that over the rings after it plus ``P1_end b``; ``h_i``, ``m_i`` are
+    the ring's expected detection mass with the item forced occupied or empty, ``w_i`` the
+    probability that the ring holds something that is missed. All ring terms share one scale
+    (the largest), so that nothing overflows and a term that underflows is one that cannot
+    matter: the posterior stays within rounding of eq 4.
     """
 
     def __init__(self, footprint, model, sectors, prior):
         group_of_cell, group_ring, d_g = ism_groups(footprint, model, sectors)
         n_rings = footprint.n_rings
-        uniform = prior.ndim == 0
+        self.model_key = model.key()
+        self.n_cells = len(footprint)
+        self.uniform = uniform = prior.ndim == 0
         log_e_cell = np.log1p(-prior)
         if uniform:
             log_e_g = np.bincount(group_of_cell, minlength=group_ring.size) * float(log_e_cell)
@@ -115,14 +131,20 @@ class _Prepared:
         log_e_r = np.bincount(group_ring, log_e_g, minlength=n_rings)
         d_r = np.bincount(group_ring, d_g * o_g, minlength=n_rings)
         log_p1 = np.concatenate(([0.0], np.cumsum(log_e_r)))
-        self.log_p1 = log_p1[:-1]
-        self.log_p1_end = log_p1[-1]
-        with np.errstate(divide='ignore'):
-            self.log_w_miss = np.log(np.clip(-np.expm1(log_e_r) - d_r, 0.0, None))
-            self.log_w_hit = np.log(d_r)
+        self.log_p1_end = float(log_p1[-1])
+        log_p1 = log_p1[:-1]
+        # Ring terms of eq 7 with P1 folded in: log(P1_R / sigma_R / sqrt(2 pi)) and 1 / sigma_R.
+        sigma = model.sigma(footprint.ring_range)
+        self.ring_range = footprint.ring_range
+        self.inv_sigma = 1.0 / sigma
+        self.log_norm = log_p1 - np.log(sigma) - 0.5 * math.log(2.0 * math.pi)
+        self.p1 = np.exp(log_p1)
+        # S_R's weights: something in the ring that is missed, and the detection mass.
+        self.p1_w_miss = self.p1 * np.clip(-np.expm1(log_e_r) - d_r, 0.0, None)
+        self.w_hit = d_r
 
         # Items: one per group when the prior is uniform (all its cells share one llr),
-        # else one per cell.
+        # else one per cell. Either way they come sorted by ring.
         if uniform:
             item_group = np.arange(group_ring.size)
             log_e_item = np.full(group_ring.size, float(log_e_cell))
@@ -131,70 +153,132 @@ class _Prepared:
             item_group = group_of_cell
             log_e_item = log_e_cell
             self.cell_item = None
-        self.item_ring = group_ring[item_group]
+        item_ring = group_ring[item_group]
+        self.ring_items = np.bincount(item_ring, minlength=n_rings)
         d_i, e_gi, o_gi = d_g[item_group], e_g[item_group], o_g[item_group]
-        d_r_i = d_r[self.item_ring]
-        # Cell forced occupied: its group is occupied, h = D_R + d_g E_g (A_Rg).
+        d_r_i = d_r[item_ring]
+        # Item forced occupied: its group is occupied, h = D_R + d_g E_g (A_Rg).
         self.h = d_r_i + d_i * e_gi
-        # Cell forced empty: its group is occupied with 1 - E_g / E_c.
+        # Item forced empty: its group is occupied with probability 1 - E_g / E_i.
         ratio_g = np.exp(log_e_g[item_group] - log_e_item)
-        d_minus = np.clip(d_r_i - d_i * o_gi + d_i * (1.0 - ratio_g), 0.0, None)
-        w_minus = -np.expm1(log_e_r[self.item_ring] - log_e_item) - d_minus
-        self.d_minus = d_minus
-        self.w_minus = np.clip(w_minus, 0.0, None)
+        self.m = np.clip(d_r_i - d_i * o_gi + d_i * (1.0 - ratio_g), 0.0, None)
+        if uniform:
+            # All items of a ring share E_i, so w_i + m_i is the ring's: p(z|e) is affine in m.
+            self.miss_keep = -np.expm1(log_e_r - float(log_e_cell))
+        else:
+            self.one_minus_h = np.clip(1.0 - self.h, 0.0, None)
+            self.w = np.clip(-np.expm1(log_e_r[item_ring] - log_e_item) - self.m, 0.0, None)
+        # Q_R / E_i, scaled by the largest 1 / E_i so that it stays <= Q_R.
         self.min_log_e = float(log_e_item.min()) if log_e_item.size else 0.0
         self.inv_e = np.exp(self.min_log_e - log_e_item)
+        self.n_items = int(item_ring.size)
         self.n_rings = n_rings
-        self.ring_range = footprint.ring_range
+        self._coef = np.empty((3 if uniform else 4, n_rings))
 
-    def llr(self, model, z):
-        """Per-item log-likelihood ratio for reading ``z``."""
-        la = model.log_detection_density(z, self.ring_range)
-        lb = float(model.log_miss_density(z))
-        log_s = np.logaddexp(lb + self.log_w_miss, la + self.log_w_hit)
-        t = self.log_p1 + log_s
-        log_c = np.logaddexp.accumulate(np.concatenate(([-np.inf], t[:-1])))
-        tail = np.logaddexp.accumulate(
-            np.concatenate(([self.log_p1_end + lb], t[::-1])))
-        log_q_next = tail[self.n_rings - 1::-1]          # log of sum over R' > R, plus P1_end b
-        m_x = np.maximum(log_c, self.log_p1 + np.maximum(la, lb))
-        m_y = np.maximum(m_x, log_q_next - self.min_log_e)
-        # Ring coefficients, scaled by exp(-m) so that nothing over- or underflows.
-        cx = np.exp(log_c - m_x)
-        bx = np.exp(self.log_p1 + lb - m_x)
-        ax = np.exp(self.log_p1 + la - m_x)
-        cy = np.exp(log_c - m_y)
-        by = np.exp(self.log_p1 + lb - m_y)
-        ay = np.exp(self.log_p1 + la - m_y)
-        qy = np.exp(log_q_next - self.min_log_e - m_y)
-        r = self.item_ring
-        x = (cx + bx)[r] + (ax - bx)[r] * self.h
-        y = cy[r] + by[r] * self.w_minus + ay[r] * self.d_minus + qy[r] * self.inv_e
+    def _ring_terms(self, z):
+        """``C, B, A, Q / min E`` per ring on one common scale, or ``None`` if z is impossible."""
+        u = (z - self.ring_range) * self.inv_sigma
+        u *= u
+        log_a = self.log_norm - 0.5 * u
+        lb = float(self._log_miss_density(z))
+        # log_p1 is 0 at the first ring, so lb is the largest miss term.
+        top = max(float(log_a.max()), lb)
+        if not math.isfinite(top):
+            return None
+        log_a -= top
+        a = np.exp(log_a, out=log_a)
+        beta = math.exp(lb - top)
+        b = self.p1 * beta
+        s = a * self.w_hit
+        s += beta * self.p1_w_miss
+        n = self.n_rings
+        c = np.empty(n)
+        c[0] = 0.0
+        np.cumsum(s[:-1], out=c[1:])
+        # Sum over the rings after R plus "nothing in the FOV", accumulated from the far end so
+        # that a small tail is never the difference of two large sums.
+        tail = np.empty(n)
+        tail[0] = beta * math.exp(self.log_p1_end)
+        np.cumsum(s[:0:-1], out=tail[1:])
+        tail[1:] += tail[0]
+        q = tail[::-1]
+        q *= math.exp(-self.min_log_e)
+        return c, b, a, q
+
+    def bind(self, model):
+        """Check that ``model`` is the one the plan was built for; keep its miss terms."""
+        if model.key() != self.model_key:
+            raise ValueError('the plan was prepared for another sensor model')
+        self._log_miss_density = model.log_miss_density
+        return self
+
+    def item_llr(self, z):
+        """Log-likelihood ratio per item (group or cell) for reading ``z``."""
+        terms = self._ring_terms(z)
+        if terms is None:
+            # No configuration can produce z (its density underflows everywhere): no evidence.
+            return np.zeros(self.n_items)
+        c, b, a, q = terms
+        coef = self._coef
+        if self.uniform:
+            np.add(c, b, out=coef[0])
+            np.subtract(a, b, out=coef[1])
+            np.multiply(b, self.miss_keep, out=coef[2])
+            coef[2] += c
+            coef[2] += q
+            k = np.repeat(coef, self.ring_items, axis=1)
+            x = k[1] * self.h
+            x += k[0]
+            y = k[1] * self.m
+            y += k[2]
+        else:
+            coef[0], coef[1], coef[2], coef[3] = c, b, a, q
+            k = np.repeat(coef, self.ring_items, axis=1)
+            x = k[0] + k[1] * self.one_minus_h + k[2] * self.h
+            y = k[0] + k[1] * self.w + k[2] * self.m + k[3] * self.inv_e
         np.maximum(x, _TINY, out=x)
         np.maximum(y, _TINY, out=y)
-        return np.log(x / y) + (m_x - m_y)[r]
+        x /= y
+        return np.log(x, out=x)
+
+    def cell_llr(self, z):
+        """Log-likelihood ratio per cell of the footprint for reading ``z`` (eq 2)."""
+        llr = self.item_llr(z)
+        if self.cell_item is not None:
+            llr = llr[self.cell_item]
+        return llr
 
 
-def _prepared(footprint, model, sectors, prior):
+def prepare_ism(model, footprint, prior, sectors=None):
+    """
+    Prepare the exact (``sectors=None``) or sectoral ISM of a footprint for any reading.
+
+    A scalar prior's plan is cached on the footprint, so a fixed sensor builds it once.
+
+    Returns
+    -------
+    IsmPlan
+        ``plan.cell_llr(z)`` gives what :func:`exact_ism` / :func:`sectoral_ism` give.
+
+    """
+    prior = _check_prior(prior, len(footprint))
+    if sectors is not None:
+        sectors = int(sectors)
     if prior.ndim:
-        return _Prepared(footprint, model, sectors, prior)
-    key = ('prepared', model.key(), sectors, float(prior))
+        return IsmPlan(footprint, model, sectors, prior).bind(model)
+    key = ('plan', model.key(), sectors, float(prior))
     cache = footprint._cache
     if key not in cache:
-        cache[key] = _Prepared(footprint, model, sectors, prior)
-    return cache[key]
+        cache[key] = IsmPlan(footprint, model, sectors, prior)
+    return cache[key].bind(model)
 
 
 def _linear_ism(model, footprint, z, prior, sectors):
     z = _check_z(z)
-    prior = _check_prior(prior, len(footprint))
     if len(footprint) == 0:
+        _check_prior(prior, 0)
         return np.empty(0)
-    plan = _prepared(footprint, model, sectors, prior)
-    llr = plan.llr(model, z)
-    if plan.cell_item is not None:
-        llr = llr[plan.cell_item]
-    return llr
+    return prepare_ism(model, footprint, prior, sectors).cell_llr(z)
 
 
 def exact_ism(model, footprint, z, prior):

@@ -5,7 +5,7 @@ import math
 
 from occgrid_ism.footprint import Footprint
 from occgrid_ism.grid import LogOddsGrid
-from occgrid_ism.ism import exact_ism, sectoral_ism
+from occgrid_ism.ism import exact_ism, prepare_ism, sectoral_ism
 
 __all__ = ['OccupancyMapper', 'DEFAULT_PRIOR', 'ISM_KINDS']
 
@@ -14,6 +14,17 @@ __all__ = ['OccupancyMapper', 'DEFAULT_PRIOR', 'ISM_KINDS']
 DEFAULT_PRIOR = 0.02
 
 ISM_KINDS = ('sectoral', 'exact')
+
+
+class _View:
+    """A footprint with its prepared ISM, and the map generation its cells were marked in."""
+
+    __slots__ = ('footprint', 'plan', 'generation')
+
+    def __init__(self, footprint, plan):
+        self.footprint = footprint
+        self.plan = plan
+        self.generation = -1
 
 
 class OccupancyMapper:
@@ -67,16 +78,24 @@ class OccupancyMapper:
 
     def footprint(self, model, pose):
         """Return the footprint of ``model`` at ``pose`` ``(x, y, yaw)``, cached."""
-        key = (model.key(), tuple(float(v) for v in pose))
-        fp = self._footprints.get(key)
-        if fp is None:
+        return self._view(model, pose).footprint
+
+    def _view(self, model, pose):
+        """Return the cached footprint and ISM plan of ``model`` at ``pose``."""
+        key = (model.key(), pose[0], pose[1], pose[2])
+        view = self._footprints.get(key)
+        if view is None:
+            pose = tuple(float(v) for v in pose)
             fp = Footprint.from_grid(self.spec, pose, model, self.ring_width)
-            self._footprints[key] = fp
+            sectors = None if self.ism == 'exact' else self.sectors
+            plan = prepare_ism(model, fp, self.prior, sectors) if len(fp) else None
+            view = _View(fp, plan)
+            self._footprints[key] = view
             if len(self._footprints) > self._cache_size:
                 self._footprints.popitem(last=False)
-        else:
+        elif self._cache_size > 1:
             self._footprints.move_to_end(key)
-        return fp
+        return view
 
     def inverse_model(self, model, footprint, z):
         """Per-cell log-likelihood ratio of reading ``z`` (``+Inf`` is a miss at ``z_max``)."""
@@ -97,14 +116,19 @@ class OccupancyMapper:
 
         """
         z = float(z)
-        if math.isnan(z) or z == -math.inf:
+        if z == math.inf:
+            z = model.z_max
+        elif not math.isfinite(z):
             raise ValueError(f'z={z!r} is not a reading (NaN and -Inf carry no evidence)')
-        fp = self.footprint(model, pose)
-        if len(fp) == 0:
+        view = self._view(model, pose)
+        if view.plan is None:
             return 0
-        llr = self.inverse_model(model, fp, z)
-        self.grid.update(fp.cells, llr)
-        return len(fp)
+        llr = view.plan.bind(model).cell_llr(z)
+        grid = self.grid
+        # A footprint's cells need marking observed once per map generation, not per reading.
+        self.grid.update(view.footprint.cells, llr, observe=view.generation != grid.generation)
+        view.generation = grid.generation
+        return view.plan.n_cells
 
     def reset(self):
         """Clear the grid (footprints stay cached: the geometry did not change)."""
