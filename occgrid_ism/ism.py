@@ -87,7 +87,13 @@ def ism_groups(footprint, model, sectors=None):
         if sectors < 1:
             raise ValueError(f'sectors={sectors!r} must be a positive integer')
         label = footprint.ring * sectors + footprint.sector(model.fov, sectors)
-        labels, group_of_cell = np.unique(label, return_inverse=True)
+        step = np.diff(label)
+        if np.all(step >= 0):
+            # Sorted by ring then bearing (as from_grid builds them): groups are runs.
+            group_of_cell = np.concatenate(([0], np.cumsum(step > 0)))
+            labels = label[np.concatenate(([0], np.flatnonzero(step) + 1))]
+        else:
+            labels, group_of_cell = np.unique(label, return_inverse=True)
         group_mass = np.bincount(group_of_cell, mass, minlength=labels.size)
         result = (group_of_cell.reshape(-1), labels // sectors, group_mass)
     cache[key] = result

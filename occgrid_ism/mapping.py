@@ -3,7 +3,7 @@
 from collections import OrderedDict
 import math
 
-from occgrid_ism.footprint import Footprint
+from occgrid_ism.footprint import Footprint, FootprintTemplate
 from occgrid_ism.grid import LogOddsGrid
 from occgrid_ism.ism import exact_ism, prepare_ism, sectoral_ism
 
@@ -17,19 +17,36 @@ ISM_KINDS = ('sectoral', 'exact')
 
 
 class _View:
-    """A footprint with its prepared ISM, and the map generation its cells were marked in."""
+    """Where a reading at one pose lands: cells on the map, the plan, the marked generation."""
 
-    __slots__ = ('footprint', 'plan', 'generation')
+    __slots__ = ('cells', 'on_grid', 'plan', 'source', 'generation', '_footprint')
 
-    def __init__(self, footprint, plan):
-        self.footprint = footprint
+    def __init__(self, cells, on_grid, plan, source):
+        self.cells = cells
+        self.on_grid = on_grid
         self.plan = plan
+        self.source = source
         self.generation = -1
+        self._footprint = None
+
+    def footprint(self):
+        """Return the footprint of the cells on the map, in map indices."""
+        if self._footprint is None:
+            fp = self.source
+            keep = slice(None) if self.on_grid is None else self.on_grid
+            self._footprint = Footprint(self.cells, fp.ring[keep], fp.bearing[keep],
+                                        fp.cs_lo[keep], fp.cs_hi[keep], fp.ring_range)
+        return self._footprint
 
 
 class OccupancyMapper:
     """
     Fuse nearest-target range readings into a log-odds occupancy grid.
+
+    Footprints are computed for the sensor pose snapped to a lattice of ``position_quantum``
+    cells and ``yaw_quantum`` FOVs (by default at most 1/8 cell and 1/64 FOV away): a footprint
+    then serves every pose on the same lattice point, moved by whole cells, so a moving sensor
+    mostly reuses its geometry and its prepared ISM. Quanta of 0 compute every pose exactly.
 
     Parameters
     ----------
@@ -44,7 +61,11 @@ class OccupancyMapper:
     ring_width : float, optional
         Range-bin width of the footprints, metres; defaults to the grid resolution.
     cache_size : int
-        Footprints kept for reuse: a fixed sensor pays its geometry once.
+        Footprints (with their prepared ISM) kept for reuse, and as many placed poses.
+    position_quantum : float
+        Lattice step of the sensor position, in cells, in ``[0, 1]``; 0: exact.
+    yaw_quantum : float
+        Lattice step of the sensor yaw, as a fraction of the FOV, in ``[0, 1]``; 0: exact.
 
     Examples
     --------
@@ -58,7 +79,8 @@ class OccupancyMapper:
     """
 
     def __init__(self, grid_spec, ism='sectoral', sectors=3, prior=DEFAULT_PRIOR,
-                 clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256):
+                 clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
+                 position_quantum=0.25, yaw_quantum=1.0 / 32.0):
         if ism not in ISM_KINDS:
             raise ValueError(f'ism={ism!r} must be one of {ISM_KINDS}')
         if int(sectors) != sectors or not 1 <= int(sectors) <= 1024:
@@ -67,35 +89,79 @@ class OccupancyMapper:
             raise ValueError(f'prior={prior!r} must lie in the open interval (0, 1)')
         if ring_width is not None and not (math.isfinite(ring_width) and ring_width > 0.0):
             raise ValueError(f'ring_width={ring_width!r} must be a positive number of metres')
+        for name, value in (('position_quantum', position_quantum),
+                            ('yaw_quantum', yaw_quantum)):
+            if not 0.0 <= float(value) <= 1.0:
+                raise ValueError(f'{name}={value!r} must lie in [0, 1] (0: exact poses)')
+        if int(cache_size) < 1:
+            raise ValueError(f'cache_size={cache_size!r} must be a positive integer')
         self.spec = grid_spec
         self.grid = LogOddsGrid(grid_spec, clamp_min, clamp_max)
         self.ism = ism
         self.sectors = int(sectors)
         self.prior = float(prior)
         self.ring_width = None if ring_width is None else float(ring_width)
+        self.position_quantum = float(position_quantum)
+        self.yaw_quantum = float(yaw_quantum)
         self._cache_size = int(cache_size)
-        self._footprints = OrderedDict()
+        self._views = OrderedDict()
+        self._templates = OrderedDict()
 
     def footprint(self, model, pose):
-        """Return the footprint of ``model`` at ``pose`` ``(x, y, yaw)``, cached."""
-        return self._view(model, pose).footprint
+        """Return, as a Footprint, the map cells a reading of ``model`` at ``pose`` updates."""
+        return self._view(model, pose).footprint()
 
     def _view(self, model, pose):
-        """Return the cached footprint and ISM plan of ``model`` at ``pose``."""
+        """Return where a reading of ``model`` at ``pose`` lands, cached."""
         key = (model.key(), pose[0], pose[1], pose[2])
-        view = self._footprints.get(key)
+        view = self._views.get(key)
         if view is None:
-            pose = tuple(float(v) for v in pose)
-            fp = Footprint.from_grid(self.spec, pose, model, self.ring_width)
-            sectors = None if self.ism == 'exact' else self.sectors
-            plan = prepare_ism(model, fp, self.prior, sectors) if len(fp) else None
-            view = _View(fp, plan)
-            self._footprints[key] = view
-            if len(self._footprints) > self._cache_size:
-                self._footprints.popitem(last=False)
+            view = self._place(model, tuple(float(v) for v in pose))
+            _remember(self._views, key, view, self._cache_size)
         elif self._cache_size > 1:
-            self._footprints.move_to_end(key)
+            self._views.move_to_end(key)
         return view
+
+    def _plan(self, model, footprint):
+        sectors = None if self.ism == 'exact' else self.sectors
+        return prepare_ism(model, footprint, self.prior, sectors) if len(footprint) else None
+
+    def _place(self, model, pose):
+        x, y, yaw = pose
+        if not all(math.isfinite(v) for v in pose):
+            raise ValueError(f'pose={pose!r} must be finite')
+        if self.position_quantum == 0.0 and self.yaw_quantum == 0.0:
+            fp = Footprint.from_grid(self.spec, pose, model, self.ring_width)
+            return _View(fp.cells, None, self._plan(model, fp), fp)
+        res = self.spec.resolution
+        cell_xy, offset = [], []
+        for value, origin in ((x, self.spec.origin_x), (y, self.spec.origin_y)):
+            f = (value - origin) / res
+            i = math.floor(f)
+            frac = f - i
+            if self.position_quantum > 0.0:
+                frac = round(frac / self.position_quantum) * self.position_quantum
+                if frac >= 1.0:
+                    i, frac = i + 1, 0.0
+            cell_xy.append(i)
+            offset.append(frac)
+        yaw = math.remainder(yaw, 2.0 * math.pi)
+        if self.yaw_quantum > 0.0:
+            step = self.yaw_quantum * model.fov
+            yaw = round(yaw / step) * step
+        key = (model.key(), offset[0], offset[1], yaw)
+        entry = self._templates.get(key)
+        if entry is None:
+            template = FootprintTemplate(res, offset, yaw, model, self.ring_width)
+            entry = (template, self._plan(model, template.footprint))
+            _remember(self._templates, key, entry, self._cache_size)
+        else:
+            self._templates.move_to_end(key)
+        template, plan = entry
+        cells, on_grid = template.place(self.spec, cell_xy[0], cell_xy[1])
+        if cells.size == 0:
+            plan = None
+        return _View(cells, on_grid, plan, template.footprint)
 
     def inverse_model(self, model, footprint, z):
         """Per-cell log-likelihood ratio of reading ``z`` (``+Inf`` is a miss at ``z_max``)."""
@@ -124,11 +190,13 @@ class OccupancyMapper:
         if view.plan is None:
             return 0
         llr = view.plan.bind(model).cell_llr(z)
+        if view.on_grid is not None:
+            llr = llr[view.on_grid]
         grid = self.grid
-        # A footprint's cells need marking observed once per map generation, not per reading.
-        self.grid.update(view.footprint.cells, llr, observe=view.generation != grid.generation)
+        # A pose's cells need marking observed once per map generation, not per reading.
+        grid.update(view.cells, llr, observe=view.generation != grid.generation)
         view.generation = grid.generation
-        return view.plan.n_cells
+        return int(view.cells.size)
 
     def reset(self):
         """Clear the grid (footprints stay cached: the geometry did not change)."""
@@ -140,4 +208,10 @@ class OccupancyMapper:
 
     def cells_in_view(self, model, pose):
         """Flat indices of the cells a reading at ``pose`` would update."""
-        return self.footprint(model, pose).cells.copy()
+        return self._view(model, pose).cells.copy()
+
+
+def _remember(cache, key, value, size):
+    cache[key] = value
+    if len(cache) > size:
+        cache.popitem(last=False)

@@ -104,11 +104,18 @@ class SensorModel:
             intersection; the whole FOV gives ``pd_max``.
 
         """
-        half = self.fov / 2.0
-        lo = np.clip(np.asarray(lo, dtype=float), -half, half)
-        hi = np.clip(np.asarray(hi, dtype=float), -half, half)
-        mass = ndtr(hi / self.sigma_star) - ndtr(lo / self.sigma_star)
+        mass = self.chi_cdf(hi) - self.chi_cdf(lo)
         return np.maximum(mass, 0.0)
+
+    def chi_cdf(self, angle):
+        """
+        Return ``Phi(angle / sigma_star)`` with ``angle`` clipped to the FOV (eq 15-16).
+
+        Its difference over an interval is the interval's chi-mass.
+        """
+        half = self.fov / 2.0
+        angle = np.clip(np.asarray(angle, dtype=float), -half, half)
+        return ndtr(angle / self.sigma_star)
 
     def log_detection_density(self, z, r):
         """``log N(z; r, sigma(r))``: the detection term of eq 7 without its ``PD`` weight."""

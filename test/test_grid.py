@@ -73,3 +73,56 @@ def test_mapper_integrate_equals_footprint_plus_ism_plus_fusion():
 def test_mapper_validation(kwargs, name):
     with pytest.raises(ValueError, match=name):
         OccupancyMapper(GridSpec(0.1, 3, 3), **kwargs)
+
+
+def _lattice_pose(spec, pose, model, position_quantum=0.25, yaw_quantum=1.0 / 32.0):
+    """Snap a pose as the mapper's documented lattice does, computed independently here."""
+    snapped = []
+    for value, origin in zip(pose[:2], (spec.origin_x, spec.origin_y)):
+        cells = (value - origin) / spec.resolution
+        snapped.append(origin + round(cells / position_quantum) * position_quantum
+                       * spec.resolution)
+    step = yaw_quantum * model.fov
+    return snapped[0], snapped[1], round(math.remainder(pose[2], 2 * math.pi) / step) * step
+
+
+@pytest.mark.parametrize('seed', range(12))
+def test_footprint_of_a_pose_is_that_of_its_lattice_point(seed):
+    rng = np.random.default_rng(seed)
+    spec = GridSpec(0.02, 400, 400, -4.0, -4.0)
+    model = SensorModel(math.radians(rng.uniform(5, 60)), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05,
+                        2.5)
+    pose = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-7, 7))
+    mapper = OccupancyMapper(spec)
+    ours = set(mapper.cells_in_view(model, pose).tolist())
+    snapped = _lattice_pose(spec, pose, model)
+    assert abs(snapped[0] - pose[0]) <= spec.resolution / 8 + 1e-12
+    assert abs(math.remainder(snapped[2] - pose[2], 2 * math.pi)) <= model.fov / 64 + 1e-12
+    truth = set(Footprint.from_grid(spec, snapped, model).cells.tolist())
+    # Equal up to cells whose centre lies on the FOV's boundary to within rounding.
+    assert len(ours ^ truth) <= 2
+    assert len(ours) > 100
+
+
+def test_zero_quanta_compute_every_pose_exactly():
+    spec = GridSpec(0.02, 300, 300, -3.0, -3.0)
+    model = SensorModel(math.radians(15), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05, 2.5)
+    mapper = OccupancyMapper(spec, position_quantum=0.0, yaw_quantum=0.0)
+    pose = (0.0123, -0.0071, 0.777)
+    np.testing.assert_array_equal(mapper.cells_in_view(model, pose),
+                                  Footprint.from_grid(spec, pose, model).cells)
+
+
+def test_map_edge_cuts_the_update_not_the_world():
+    """A grid that is part of a bigger one gets the same evidence on the cells they share."""
+    model = SensorModel(math.radians(25), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05, 2.5)
+    big = OccupancyMapper(GridSpec(0.02, 300, 300, -3.0, -3.0), prior=0.05)
+    small = OccupancyMapper(GridSpec(0.02, 100, 150, -1.0, -0.5), prior=0.05)
+    pose = (-0.9, 0.3, 0.4)                       # the FOV leaves the small grid on two sides
+    for z in (1.2, 2.0, math.inf):
+        big.integrate(model, pose, z)
+        small.integrate(model, pose, z)
+    shared = big.grid.log_odds.reshape(300, 300)[125:275, 100:200]
+    np.testing.assert_allclose(small.grid.log_odds.reshape(150, 100), shared, atol=1e-6)
+    assert np.count_nonzero(small.grid.observed) < np.count_nonzero(big.grid.observed)
+    assert np.count_nonzero(small.grid.observed) > 1000
