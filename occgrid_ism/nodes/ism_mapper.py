@@ -7,6 +7,7 @@ import signal
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from occgrid_ism.grid import GridSpec
@@ -119,6 +120,10 @@ class IsmMapper(Node):
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.create_timer(1.0 / self.publish_rate, self.publish_if_changed)
         self.create_timer(self.stats_period, self.log_stats)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self._latencies_ns = []
+        self._map_publications = 0
+        self.create_timer(self.diagnostics_period, self.publish_diagnostics)
         self.publish_map()
         self.get_logger().info(
             f'{len(self.sensors)} sensor(s), {self.spec.width}x{self.spec.height} cells at '
@@ -145,6 +150,8 @@ class IsmMapper(Node):
         self.ring_width = d('ring_width', 0.0, 'Range bin, metres; 0 = resolution', 0.0, 10.0)
         self.publish_rate = d('publish_rate', 2.0, 'Map publications per second', 0.01, 100.0)
         self.stats_period = d('stats_period', 10.0, 'Seconds between counter logs', 0.1, 3600.0)
+        self.diagnostics_period = d('diagnostics_period', 1.0,
+                                    'Seconds between diagnostics (counters, latency)', 0.1, 3600.0)
         self.pose_tolerance = d('pose_tolerance', 0.1,
                                 'Largest age of a pose used for a reading, seconds', 0.0, 10.0)
         self.robot_pose_topic = d('robot_pose_topic', 'robot_pose',
@@ -319,6 +326,9 @@ class IsmMapper(Node):
             source = self._source_of(sensor)
             newest = source.newest()
             if not retry and (newest is None or t_ns > newest):
+                if len(sensor.pending) == sensor.pending.maxlen:
+                    sensor.pending.popleft()
+                    self._drop(sensor, 'no_pose', 'too many readings wait for a pose')
                 sensor.pending.append((time.monotonic(), msg))   # its pose may be on the way
                 return None
             return self._drop(sensor, 'no_pose', f'stamp {t_ns * 1e-9:.3f}')
@@ -332,6 +342,8 @@ class IsmMapper(Node):
         self._received += 1
         self._dirty = True
         self._busy_s += time.perf_counter() - start
+        if len(self._latencies_ns) < 100_000:
+            self._latencies_ns.append(time.time_ns() - t_ns)
         return None
 
     def expire_pending(self):
@@ -350,6 +362,7 @@ class IsmMapper(Node):
                                  self.get_clock().now().to_msg())
         self.map_pub.publish(msg)
         self.received_pub.publish(UInt64(data=self._received))
+        self._map_publications += 1
         self._dirty = False
 
     def publish_if_changed(self):
@@ -392,6 +405,44 @@ class IsmMapper(Node):
                                  'dropped': {k: v for k, v in s.dropped.items() if v}}
                         for s in self.sensors},
         }
+
+    def publish_diagnostics(self):
+        """
+        Timer: publish counters and latency on ``diagnostics`` (diagnostic_msgs).
+
+        Latency is from a reading's header stamp to the end of its fusion, over the readings
+        fused since the last report (meaningful when stamps come from this machine's clock).
+        """
+        stats = self.stats()
+        dropped = {}
+        for sensor in stats['sensors'].values():
+            for reason, count in sensor['dropped'].items():
+                dropped[reason] = dropped.get(reason, 0) + count
+        values = {
+            'readings_received': self._received,
+            'readings_fused': stats['fused'],
+            'readings_dropped': sum(dropped.values()),
+            'busy_ms_per_reading': 1e3 * stats['busy_s'] / max(stats['fused'], 1),
+            'map_publications': self._map_publications,
+            'readings_waiting_for_pose': sum(len(s.pending) for s in self.sensors),
+        }
+        values.update({f'dropped_{reason}': count for reason, count in dropped.items()})
+        latencies, self._latencies_ns = self._latencies_ns, []
+        if latencies:
+            ordered = sorted(latencies)
+            values['latency_samples'] = len(ordered)
+            values['latency_mean_ms'] = 1e-6 * sum(ordered) / len(ordered)
+            values['latency_p99_ms'] = 1e-6 * ordered[min(len(ordered) - 1,
+                                                          int(0.99 * len(ordered)))]
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if dropped.get('no_pose') else DiagnosticStatus.OK,
+            name=f'{self.get_name()}: fusion', hardware_id=self.get_fully_qualified_name(),
+            message=f'{stats["fused"]} readings fused, {sum(dropped.values())} dropped',
+            values=[KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
+                    for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_pub.publish(msg)
 
     def log_stats(self):
         """Log the counters."""
