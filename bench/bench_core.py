@@ -76,9 +76,8 @@ def main():
                          ('sectoral', 16)):
         rates = []
         for kind in ('fixed', 'straight', 'turning', 'rebuilt'):
-            quanta = (0.0, 0.0) if kind == 'rebuilt' else (0.25, 1.0 / 32.0)
-            mapper = OccupancyMapper(spec, ism=ism, sectors=sectors, position_quantum=quanta[0],
-                                     yaw_quantum=quanta[1])
+            mapper = OccupancyMapper(spec, ism=ism, sectors=sectors,
+                                     position_quantum=0.0 if kind == 'rebuilt' else 0.5)
             where = ((lambda k: pose) if kind == 'fixed' else
                      (lambda k, kind=kind: trajectory(
                          'straight' if kind == 'straight' else 'turning', k, yaw_noise)))

@@ -11,9 +11,8 @@ chi-mass of the arc it covers.
 import math
 
 import numpy as np
-from occgrid_ism.grid import GridSpec
 
-__all__ = ['Footprint', 'FootprintTemplate']
+__all__ = ['Footprint', 'FootprintDisc']
 
 
 def _wrap(angle):
@@ -146,22 +145,7 @@ class Footprint:
         bearing = bearing[order]
         cells = (iy * grid_spec.width + ix)[order]
 
-        # Within a ring, cell i owns [mid(i-1, i), mid(i, i+1)]; the ring's first and last cells
-        # reach out to their own angular extent (the bearings of their corners). The ring's arc
-        # is so partitioned without overlap or gap (a gap would be an angle that a cell of the
-        # neighbouring ring covers).
-        n = ring.size
-        same_next = np.zeros(n, bool)
-        same_next[:-1] = ring[1:] == ring[:-1]
-        mid = np.empty(n)
-        mid[:-1] = 0.5 * (bearing[1:] + bearing[:-1])
-        cs_hi = np.where(same_next, mid, 0.0)
-        cs_lo = np.empty(n)
-        cs_lo[0] = 0.0
-        cs_lo[1:] = np.where(same_next[:-1], mid[:-1], 0.0)
-        last = np.flatnonzero(~same_next)
-        first = np.concatenate(([0], last[:-1] + 1))
-        for ends, pick, out in ((first, np.minimum, cs_lo), (last, np.maximum, cs_hi)):
+        def extents(ends, pick):
             cell = order[ends]
             extent = None
             for sx in (-0.5, 0.5):
@@ -169,11 +153,41 @@ class Footprint:
                     corner = np.arctan2(dy[cell] + sy * res, dx[cell] + sx * res)
                     rel = _wrap(corner - np.arctan2(dy[cell], dx[cell]))
                     extent = rel if extent is None else pick(extent, rel)
-            out[ends] = bearing[ends] + extent
-        np.clip(cs_lo, -half, half, out=cs_lo)
-        np.clip(cs_hi, -half, half, out=cs_hi)
-        np.maximum(cs_hi, cs_lo, out=cs_hi)
+            return extent
+
+        cs_lo, cs_hi = _cross_sections(ring, bearing, half,
+                                       lambda first: extents(first, np.minimum),
+                                       lambda last: extents(last, np.maximum))
         return cls(cells, ring, bearing, cs_lo, cs_hi, ring_range)
+
+
+def _cross_sections(ring, bearing, half, extent_lo, extent_hi):
+    """
+    Partition each ring's arc among its cells (sorted by ring, then bearing).
+
+    Within a ring, cell i owns [mid(i-1, i), mid(i, i+1)]; the ring's first and last cells reach
+    out to their own angular extent, ``extent_lo(first)`` / ``extent_hi(last)`` relative to
+    their bearing (the bearings of their corners). The arc is so partitioned without overlap or
+    gap (a gap would be an angle that a cell of the neighbouring ring covers). Returns
+    ``(cs_lo, cs_hi)`` clipped to the FOV.
+    """
+    n = ring.size
+    same_next = np.zeros(n, bool)
+    same_next[:-1] = ring[1:] == ring[:-1]
+    mid = np.empty(n)
+    mid[:-1] = 0.5 * (bearing[1:] + bearing[:-1])
+    cs_hi = np.where(same_next, mid, 0.0)
+    cs_lo = np.empty(n)
+    cs_lo[0] = 0.0
+    cs_lo[1:] = np.where(same_next[:-1], mid[:-1], 0.0)
+    last = np.flatnonzero(~same_next)
+    first = np.concatenate(([0], last[:-1] + 1))
+    cs_lo[first] = bearing[first] + extent_lo(first)
+    cs_hi[last] = bearing[last] + extent_hi(last)
+    np.clip(cs_lo, -half, half, out=cs_lo)
+    np.clip(cs_hi, -half, half, out=cs_hi)
+    np.maximum(cs_hi, cs_lo, out=cs_hi)
+    return cs_lo, cs_hi
 
 
 def _candidate_cells(grid_spec, x0, y0, yaw, half, r_max):
@@ -216,71 +230,210 @@ def _candidate_cells(grid_spec, x0, y0, yaw, half, r_max):
     return np.arange(total) + offset, np.repeat(rows, counts)
 
 
-class FootprintTemplate:
+class FootprintDisc:
     """
-    The footprint of a sensor at a sub-cell offset and yaw, for any cell of any grid.
+    Every cell a sensor at one sub-cell offset could see, for any yaw, on any grid.
 
-    A footprint only depends on where the sensor sits inside its cell and on its yaw: moving
-    it by whole cells moves every cell of the footprint by as much. A template is the footprint
-    on an unbounded grid of the same resolution with the sensor in cell ``(0, 0)``; placing it
-    is one integer add. Cells that fall off the map still take part in the ISM (the world does
-    not end at the map's edge); only the cells on the map get updated.
+    A footprint depends on where the sensor sits inside its cell and on its yaw, not on which
+    cell it is in: moving the sensor by whole cells moves every cell of its footprint by as
+    much. The disc holds the cells within ``[r_min, r_max]`` of a sensor in cell ``(0, 0)`` at
+    ``offset``, sorted by ring, then by bearing from the x axis, with the angular extent of each
+    cell. A yaw's footprint is then one contiguous run of every ring (two where the FOV crosses
+    the -x axis), found by binary search: no trigonometry per reading.
 
     Parameters
     ----------
     resolution : float
         Cell edge, metres.
     offset : tuple of float
-        Sensor position inside its cell, as fractions of a cell in ``[0, 1)``.
-    yaw : float
-        Sensor heading, radians.
-    model : SensorModel
+        Sensor position inside its cell, in cells, in ``[0, 1)``.
+    r_min, r_max : float
+        Range interval of the sensor, metres.
     ring_width : float, optional
-        As for :meth:`Footprint.from_grid`.
+        Range-bin width, metres; defaults to ``resolution``.
 
     """
 
-    def __init__(self, resolution, offset, yaw, model, ring_width=None):
-        reach = int(math.ceil(model.r_max / resolution)) + 2
-        size = 2 * reach + 1
-        local = GridSpec(resolution, size, size, -reach * resolution, -reach * resolution)
-        pose = (offset[0] * resolution, offset[1] * resolution, yaw)
-        #: The footprint on the local grid (``cells`` are local indices).
-        self.footprint = Footprint.from_grid(local, pose, model, ring_width)
-        cells = self.footprint.cells
-        self.dx = cells % size - reach
-        self.dy = cells // size - reach
-        if cells.size:
-            self.bounds = (int(self.dx.min()), int(self.dx.max()), int(self.dy.min()),
-                           int(self.dy.max()))
+    def __init__(self, resolution, offset, r_min, r_max, ring_width=None):
+        ring_width = resolution if ring_width is None else float(ring_width)
+        self.offset = (float(offset[0]), float(offset[1]))
+        reach = int(math.ceil(r_max / resolution)) + 1
+        steps = np.arange(-reach, reach + 1)
+        vx = (steps[None, :] + 0.5 - offset[0]) * resolution
+        vy = (steps[:, None] + 0.5 - offset[1]) * resolution
+        r = np.sqrt(vx * vx + vy * vy)
+        sel_y, sel_x = np.nonzero((r >= r_min) & (r <= r_max))
+        vx, vy = vx[0, sel_x], vy[sel_y, 0]
+        self.n_rings = int(math.floor(r_max / ring_width)) + 1
+        self.ring_range = (np.arange(self.n_rings) + 0.5) * ring_width
+        ring = np.minimum((r[sel_y, sel_x] / ring_width).astype(np.int64), self.n_rings - 1)
+        theta = np.arctan2(vy, vx)
+        order = np.lexsort((theta, ring))
+        self.ring = ring[order]
+        self.theta = theta[order]
+        self.dx = steps[sel_x][order]
+        self.dy = steps[sel_y][order]
+        vx, vy = vx[order], vy[order]
+        # Angular extent of each cell around its centre bearing: its corners' bearings.
+        ext_lo = np.full(order.size, np.inf)
+        ext_hi = np.full(order.size, -np.inf)
+        for sx in (-0.5, 0.5):
+            for sy in (-0.5, 0.5):
+                corner = np.arctan2(vy + sy * resolution, vx + sx * resolution)
+                rel = _wrap(corner - self.theta)
+                np.minimum(ext_lo, rel, out=ext_lo)
+                np.maximum(ext_hi, rel, out=ext_hi)
+        self.ext_lo, self.ext_hi = ext_lo, ext_hi
+        self.ring_start = np.searchsorted(self.ring, np.arange(self.n_rings), 'left')
+        self.ring_end = np.searchsorted(self.ring, np.arange(self.n_rings), 'right')
+        # One sorted key for all rings: ring index, then bearing (theta + pi lies in [0, 2 pi]).
+        self._key = self.ring * 8.0 + (self.theta + np.pi)
         self._flat = {}
+        self.bounds = ((int(self.dx.min()), int(self.dx.max()), int(self.dy.min()),
+                        int(self.dy.max())) if order.size else (0, 0, 0, 0))
 
-    def __len__(self):
-        return len(self.footprint)
+    @property
+    def nbytes(self):
+        """Memory held by the disc's arrays, bytes."""
+        arrays = [self.ring, self.theta, self.dx, self.dy, self.ext_lo, self.ext_hi, self._key]
+        return sum(a.nbytes for a in arrays) + sum(a.nbytes for a in self._flat.values())
 
-    def place(self, grid_spec, ix, iy):
+    def _runs(self, yaw, half, inner=None):
         """
-        Put the sensor in cell ``(ix, iy)`` of ``grid_spec``.
+        Return each run of cells within ``half`` of ``yaw``: start, end, bearing shift.
+
+        A run is the part of a ring in the FOV: one per ring, two where the FOV crosses the -x
+        axis (``theta`` wraps there). With ``inner`` bearings (sorted), also the number of each
+        run's cells with a bearing below each, from the same binary search.
+        """
+        yaw = math.remainder(yaw, 2.0 * math.pi)
+        lo, hi = yaw - half, yaw + half
+        ring_key = np.arange(self.n_rings) * 8.0
+        two_pi = 2.0 * np.pi
+        # Key bounds [a, b] of each run's theta + pi, and its bearing shift.
+        if lo >= -np.pi and hi <= np.pi:
+            runs = ((lo + np.pi, hi + np.pi, -yaw),)
+        elif lo < -np.pi:                     # [lo + 2 pi, pi] then [-pi, hi]
+            runs = ((lo + 3.0 * np.pi, two_pi, -yaw - two_pi), (0.0, hi + np.pi, -yaw))
+        else:                                 # [lo, pi] then [-pi, hi - 2 pi]
+            runs = ((lo + np.pi, two_pi, -yaw), (0.0, hi - np.pi, -yaw + two_pi))
+        per_ring = len(runs)
+        n_inner = 0 if inner is None else inner.size
+        query = np.empty((self.n_rings, per_ring, n_inner + 2))
+        shift = np.empty(per_ring)
+        for j, (a, b, s) in enumerate(runs):
+            query[:, j, 0] = ring_key + a
+            # bearing < beta  <=>  theta + pi < beta - shift + pi
+            if n_inner:
+                query[:, j, 1:-1] = ring_key[:, None] + (inner + (np.pi - s))[None, :]
+            # The end is inclusive: the first key above the (rounded) bound.
+            query[:, j, -1] = np.nextafter(ring_key + b, np.inf)
+            shift[j] = s
+        found = np.searchsorted(self._key, query.reshape(-1), 'left').reshape(
+            self.n_rings * per_ring, n_inner + 2)
+        starts, ends = found[:, 0], found[:, -1]
+        shift = np.tile(shift, self.n_rings)
+        if inner is None:
+            return starts, ends, shift, per_ring
+        below = np.clip(found[:, 1:-1], starts[:, None], ends[:, None]) - starts[:, None]
+        return starts, ends, shift, per_ring, below
+
+    def _indices(self, starts, ends):
+        """Disc indices of the runs, concatenated, and each run's first position in them."""
+        counts = np.maximum(ends - starts, 0)
+        first = np.cumsum(counts) - counts
+        idx = np.arange(int(counts.sum())) + np.repeat(starts - first, counts)
+        return idx, counts, first
+
+    def footprint_indices(self, yaw, half):
+        """Disc indices of the cells of the footprint at ``yaw``, in footprint order."""
+        starts, ends, _, _ = self._runs(yaw, half)
+        return self._indices(starts, ends)[0]
+
+    def flat_cells(self, idx, width):
+        """Offsets ``dy * width + dx`` of disc cells ``idx`` from the sensor's cell."""
+        flat = self._flat.get(width)
+        if flat is None:
+            flat = self._flat[width] = self.dy * width + self.dx
+        return flat[idx]
+
+    def sector_groups(self, yaw, half, sectors, model):
+        """
+        Return the footprint's cells and sector-rings (eq 30-32) without per-cell geometry.
+
+        A sector-ring's chi-mass is that of the union of its cells' cross sections, which
+        tile it: only the cross-section edges at the ends of each sector-ring are computed.
 
         Returns
         -------
-        cells : ndarray of int
-            Flat indices of the footprint's cells that lie on the grid.
-        on_grid : ndarray of bool or None
-            Which of the template's cells those are; ``None`` when all of them are.
+        idx : ndarray of int
+            Disc indices of the footprint's cells, in footprint order.
+        group_of_cell, group_ring, group_mass, group_count : ndarray
+            As :func:`occgrid_ism.ism.ism_groups` gives them, and the cells of each group.
 
         """
-        width, height = grid_spec.width, grid_spec.height
-        base = iy * width + ix
-        if not len(self):
-            return np.empty(0, np.int64), None
-        x_lo, x_hi, y_lo, y_hi = self.bounds
-        if 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height:
-            flat = self._flat.get(width)
-            if flat is None:
-                flat = self._flat[width] = self.dy * width + self.dx
-            return flat + base, None
-        gx = self.dx + ix
-        gy = self.dy + iy
-        on_grid = (gx >= 0) & (gx < width) & (gy >= 0) & (gy < height)
-        return (gy * width + gx)[on_grid], on_grid
+        beta = -half + np.arange(1, sectors) * (2.0 * half / sectors)
+        starts, ends, shift, per_ring, below = self._runs(yaw, half, beta)
+        idx, counts, first = self._indices(starts, ends)
+        if idx.size == 0:
+            empty = np.empty(0, np.int64)
+            return idx, empty, empty, np.empty(0), empty
+        # Footprint positions of every ring's sector edges: ring start, inner edges, ring end.
+        ring_first = first[::per_ring]
+        ring_size = counts.reshape(self.n_rings, per_ring).sum(axis=1)
+        edges = np.empty((self.n_rings, sectors + 1), np.int64)
+        edges[:, 0] = ring_first
+        edges[:, 1:-1] = ring_first[:, None] + below.reshape(self.n_rings, per_ring,
+                                                             sectors - 1).sum(axis=1)
+        edges[:, -1] = ring_first + ring_size
+        size = np.diff(edges, axis=1)
+        occupied = size > 0
+        group_ring = np.nonzero(occupied)[0]
+        group_count = size[occupied]
+        lo_pos = edges[:, :-1][occupied]
+        hi_pos = lo_pos + group_count - 1
+        ring_lo = ring_first[group_ring]
+        ring_hi = ring_lo + ring_size[group_ring] - 1
+        run_end = first + counts
+
+        def bearing(pos):
+            if per_ring == 1:
+                return self.theta[idx[pos]] + shift[0]
+            return self.theta[idx[pos]] + shift[np.searchsorted(run_end, pos, 'right')]
+
+        b_lo, b_hi = bearing(lo_pos), bearing(hi_pos)
+        at_ring_start, at_ring_end = lo_pos == ring_lo, hi_pos == ring_hi
+        cs_lo = np.where(at_ring_start, b_lo + self.ext_lo[idx[lo_pos]],
+                         0.5 * (b_lo + bearing(np.maximum(lo_pos - 1, 0))))
+        cs_hi = np.where(at_ring_end, b_hi + self.ext_hi[idx[hi_pos]],
+                         0.5 * (b_hi + bearing(np.minimum(hi_pos + 1, idx.size - 1))))
+        cs_lo = np.clip(cs_lo, -half, half)
+        cs_hi = np.maximum(np.clip(cs_hi, -half, half), cs_lo)
+        group_mass = np.maximum(model.chi_cdf(cs_hi) - model.chi_cdf(cs_lo), 0.0)
+        group_of_cell = np.repeat(np.arange(group_ring.size), group_count)
+        return idx, group_of_cell, group_ring, group_mass, group_count
+
+    def footprint(self, yaw, half, width):
+        """
+        Return the footprint of a sensor at ``yaw`` with a FOV of ``2 half``.
+
+        Returns
+        -------
+        footprint : Footprint
+            Its ``cells`` are offsets ``dy * width + dx`` from the sensor's cell.
+        dx, dy : ndarray of int
+            Cell offsets of each cell of the footprint.
+
+        """
+        starts, ends, shift, _ = self._runs(yaw, half)
+        idx, counts, _ = self._indices(starts, ends)
+        ring = self.ring[idx]
+        bearing = self.theta[idx] + np.repeat(shift, counts)
+        if idx.size == 0:
+            empty = np.empty(0, np.int64)
+            return Footprint(empty, empty, np.empty(0), np.empty(0), np.empty(0),
+                             self.ring_range), empty, empty
+        cs_lo, cs_hi = _cross_sections(ring, bearing, half, lambda first: self.ext_lo[idx[first]],
+                                       lambda last: self.ext_hi[idx[last]])
+        fp = Footprint(self.flat_cells(idx, width), ring, bearing, cs_lo, cs_hi, self.ring_range)
+        return fp, self.dx[idx], self.dy[idx]

@@ -121,15 +121,26 @@ class IsmPlan:
     matter: the posterior stays within rounding of eq 4.
     """
 
-    def __init__(self, footprint, model, sectors, prior):
-        group_of_cell, group_ring, d_g = ism_groups(footprint, model, sectors)
-        n_rings = footprint.n_rings
+    def __init__(self, model, ring_range, groups, prior, group_count=None):
+        """
+        Prepare from ``groups = (group_of_cell, group_ring, group_mass)`` (see ism_groups).
+
+        ``group_of_cell`` is ``None`` for the exact ISM (every cell its own group);
+        ``group_count``, the cells per group, saves counting them.
+        """
+        group_of_cell, group_ring, d_g = groups
+        sectoral = group_of_cell is not None
+        if not sectoral:
+            group_of_cell = np.arange(group_ring.size)
+        n_rings = int(ring_range.size)
         self.model_key = model.key()
-        self.n_cells = len(footprint)
+        self.n_cells = int(group_of_cell.size)
         self.uniform = uniform = prior.ndim == 0
         log_e_cell = np.log1p(-prior)
         if uniform:
-            log_e_g = np.bincount(group_of_cell, minlength=group_ring.size) * float(log_e_cell)
+            if group_count is None:
+                group_count = np.bincount(group_of_cell, minlength=group_ring.size)
+            log_e_g = group_count * float(log_e_cell)
         else:
             log_e_g = np.bincount(group_of_cell, log_e_cell, minlength=group_ring.size)
         o_g = -np.expm1(log_e_g)
@@ -140,8 +151,8 @@ class IsmPlan:
         self.log_p1_end = float(log_p1[-1])
         log_p1 = log_p1[:-1]
         # Ring terms of eq 7 with P1 folded in: log(P1_R / sigma_R / sqrt(2 pi)) and 1 / sigma_R.
-        sigma = model.sigma(footprint.ring_range)
-        self.ring_range = footprint.ring_range
+        sigma = model.sigma(ring_range)
+        self.ring_range = ring_range
         self.inv_sigma = 1.0 / sigma
         self.log_norm = log_p1 - np.log(sigma) - 0.5 * math.log(2.0 * math.pi)
         self.p1 = np.exp(log_p1)
@@ -154,7 +165,7 @@ class IsmPlan:
         if uniform:
             item_group = np.arange(group_ring.size)
             log_e_item = np.full(group_ring.size, float(log_e_cell))
-            self.cell_item = group_of_cell if sectors is not None else None
+            self.cell_item = group_of_cell if sectoral else None
         else:
             item_group = group_of_cell
             log_e_item = log_e_cell
@@ -270,12 +281,16 @@ def prepare_ism(model, footprint, prior, sectors=None):
     prior = _check_prior(prior, len(footprint))
     if sectors is not None:
         sectors = int(sectors)
-    if prior.ndim:
-        return IsmPlan(footprint, model, sectors, prior).bind(model)
-    key = ('plan', model.key(), sectors, float(prior))
+    key = ('plan', model.key(), sectors, float(prior)) if prior.ndim == 0 else None
     cache = footprint._cache
     if key not in cache:
-        cache[key] = IsmPlan(footprint, model, sectors, prior)
+        groups = ism_groups(footprint, model, sectors)
+        if sectors is None:
+            groups = (None,) + groups[1:]
+        plan = IsmPlan(model, footprint.ring_range, groups, prior)
+        if key is None:
+            return plan.bind(model)
+        cache[key] = plan
     return cache[key].bind(model)
 
 

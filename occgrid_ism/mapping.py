@@ -3,9 +3,10 @@
 from collections import OrderedDict
 import math
 
-from occgrid_ism.footprint import Footprint, FootprintTemplate
+import numpy as np
+from occgrid_ism.footprint import Footprint, FootprintDisc
 from occgrid_ism.grid import LogOddsGrid
-from occgrid_ism.ism import exact_ism, prepare_ism, sectoral_ism
+from occgrid_ism.ism import exact_ism, IsmPlan, prepare_ism, sectoral_ism
 
 __all__ = ['OccupancyMapper', 'DEFAULT_PRIOR', 'ISM_KINDS']
 
@@ -33,6 +34,9 @@ class _View:
         """Return the footprint of the cells on the map, in map indices."""
         if self._footprint is None:
             fp = self.source
+            if isinstance(fp, tuple):            # (disc, yaw, half, width): build it now
+                disc, yaw, half, width = fp
+                fp = self.source = disc.footprint(yaw, half, width)[0]
             keep = slice(None) if self.on_grid is None else self.on_grid
             self._footprint = Footprint(self.cells, fp.ring[keep], fp.bearing[keep],
                                         fp.cs_lo[keep], fp.cs_hi[keep], fp.ring_range)
@@ -43,10 +47,11 @@ class OccupancyMapper:
     """
     Fuse nearest-target range readings into a log-odds occupancy grid.
 
-    Footprints are computed for the sensor pose snapped to a lattice of ``position_quantum``
-    cells and ``yaw_quantum`` FOVs (by default at most 1/8 cell and 1/64 FOV away): a footprint
-    then serves every pose on the same lattice point, moved by whole cells, so a moving sensor
-    mostly reuses its geometry and its prepared ISM. Quanta of 0 compute every pose exactly.
+    The sensor's position is snapped to a lattice of ``position_quantum`` cells (by default at
+    most a quarter cell away; its yaw is kept exact). All poses on the same lattice point of
+    their cell share one :class:`FootprintDisc`, so a moving sensor gets its footprint by a
+    binary search per ring instead of trigonometry over its cells. ``position_quantum=0``
+    computes every footprint from the exact pose.
 
     Parameters
     ----------
@@ -64,8 +69,8 @@ class OccupancyMapper:
         Footprints (with their prepared ISM) kept for reuse, and as many placed poses.
     position_quantum : float
         Lattice step of the sensor position, in cells, in ``[0, 1]``; 0: exact.
-    yaw_quantum : float
-        Lattice step of the sensor yaw, as a fraction of the FOV, in ``[0, 1]``; 0: exact.
+    disc_cache_size : int
+        Footprint discs kept (one per lattice point in use and sensor range).
 
     Examples
     --------
@@ -80,7 +85,7 @@ class OccupancyMapper:
 
     def __init__(self, grid_spec, ism='sectoral', sectors=3, prior=DEFAULT_PRIOR,
                  clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
-                 position_quantum=0.25, yaw_quantum=1.0 / 32.0):
+                 position_quantum=0.5, disc_cache_size=8):
         if ism not in ISM_KINDS:
             raise ValueError(f'ism={ism!r} must be one of {ISM_KINDS}')
         if int(sectors) != sectors or not 1 <= int(sectors) <= 1024:
@@ -89,12 +94,12 @@ class OccupancyMapper:
             raise ValueError(f'prior={prior!r} must lie in the open interval (0, 1)')
         if ring_width is not None and not (math.isfinite(ring_width) and ring_width > 0.0):
             raise ValueError(f'ring_width={ring_width!r} must be a positive number of metres')
-        for name, value in (('position_quantum', position_quantum),
-                            ('yaw_quantum', yaw_quantum)):
-            if not 0.0 <= float(value) <= 1.0:
-                raise ValueError(f'{name}={value!r} must lie in [0, 1] (0: exact poses)')
-        if int(cache_size) < 1:
-            raise ValueError(f'cache_size={cache_size!r} must be a positive integer')
+        if not 0.0 <= float(position_quantum) <= 1.0:
+            raise ValueError(f'position_quantum={position_quantum!r} must lie in [0, 1] cells '
+                             '(0: exact poses)')
+        for name, value in (('cache_size', cache_size), ('disc_cache_size', disc_cache_size)):
+            if int(value) != value or int(value) < 1:
+                raise ValueError(f'{name}={value!r} must be a positive integer')
         self.spec = grid_spec
         self.grid = LogOddsGrid(grid_spec, clamp_min, clamp_max)
         self.ism = ism
@@ -102,10 +107,10 @@ class OccupancyMapper:
         self.prior = float(prior)
         self.ring_width = None if ring_width is None else float(ring_width)
         self.position_quantum = float(position_quantum)
-        self.yaw_quantum = float(yaw_quantum)
         self._cache_size = int(cache_size)
+        self._disc_cache_size = int(disc_cache_size)
         self._views = OrderedDict()
-        self._templates = OrderedDict()
+        self._discs = OrderedDict()
 
     def footprint(self, model, pose):
         """Return, as a Footprint, the map cells a reading of ``model`` at ``pose`` updates."""
@@ -127,41 +132,56 @@ class OccupancyMapper:
         return prepare_ism(model, footprint, self.prior, sectors) if len(footprint) else None
 
     def _place(self, model, pose):
-        x, y, yaw = pose
         if not all(math.isfinite(v) for v in pose):
             raise ValueError(f'pose={pose!r} must be finite')
-        if self.position_quantum == 0.0 and self.yaw_quantum == 0.0:
+        if self.position_quantum == 0.0:
             fp = Footprint.from_grid(self.spec, pose, model, self.ring_width)
             return _View(fp.cells, None, self._plan(model, fp), fp)
         res = self.spec.resolution
         cell_xy, offset = [], []
-        for value, origin in ((x, self.spec.origin_x), (y, self.spec.origin_y)):
+        for value, origin in ((pose[0], self.spec.origin_x), (pose[1], self.spec.origin_y)):
             f = (value - origin) / res
             i = math.floor(f)
-            frac = f - i
-            if self.position_quantum > 0.0:
-                frac = round(frac / self.position_quantum) * self.position_quantum
-                if frac >= 1.0:
-                    i, frac = i + 1, 0.0
+            frac = round((f - i) / self.position_quantum) * self.position_quantum
+            if frac >= 1.0:
+                i, frac = i + 1, 0.0
             cell_xy.append(i)
             offset.append(frac)
-        yaw = math.remainder(yaw, 2.0 * math.pi)
-        if self.yaw_quantum > 0.0:
-            step = self.yaw_quantum * model.fov
-            yaw = round(yaw / step) * step
-        key = (model.key(), offset[0], offset[1], yaw)
-        entry = self._templates.get(key)
-        if entry is None:
-            template = FootprintTemplate(res, offset, yaw, model, self.ring_width)
-            entry = (template, self._plan(model, template.footprint))
-            _remember(self._templates, key, entry, self._cache_size)
+        key = (res, offset[0], offset[1], model.r_min, model.r_max, self.ring_width)
+        disc = self._discs.get(key)
+        if disc is None:
+            disc = FootprintDisc(res, offset, model.r_min, model.r_max, self.ring_width)
+            _remember(self._discs, key, disc, self._disc_cache_size)
         else:
-            self._templates.move_to_end(key)
-        template, plan = entry
-        cells, on_grid = template.place(self.spec, cell_xy[0], cell_xy[1])
+            self._discs.move_to_end(key)
+        width, height = self.spec.width, self.spec.height
+        half = model.fov / 2.0
+        if self.ism == 'sectoral':
+            # Sector-rings straight from the disc: no per-cell geometry (FootprintDisc).
+            idx, *groups, count = disc.sector_groups(pose[2], half, self.sectors, model)
+            flat = disc.flat_cells(idx, width)
+            source = (disc, pose[2], half, width)
+        else:
+            fp, _, _ = disc.footprint(pose[2], half, width)
+            idx, flat, source = None, fp.cells, fp
+        ix, iy = cell_xy
+        x_lo, x_hi, y_lo, y_hi = disc.bounds
+        if 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height:
+            cells, on_grid = flat + (iy * width + ix), None
+        else:
+            if idx is None:
+                idx = disc.footprint_indices(pose[2], half)
+            gx, gy = disc.dx[idx] + ix, disc.dy[idx] + iy
+            on_grid = (gx >= 0) & (gx < width) & (gy >= 0) & (gy < height)
+            cells = (gy * width + gx)[on_grid]
         if cells.size == 0:
             plan = None
-        return _View(cells, on_grid, plan, template.footprint)
+        elif self.ism == 'sectoral':
+            plan = IsmPlan(model, disc.ring_range, tuple(groups),
+                           np.asarray(self.prior), count).bind(model)
+        else:
+            plan = self._plan(model, source)
+        return _View(cells, on_grid, plan, source)
 
     def inverse_model(self, model, footprint, z):
         """Per-cell log-likelihood ratio of reading ``z`` (``+Inf`` is a miss at ``z_max``)."""

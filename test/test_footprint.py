@@ -3,8 +3,9 @@
 import math
 
 import numpy as np
-from occgrid_ism.footprint import Footprint
+from occgrid_ism.footprint import Footprint, FootprintDisc
 from occgrid_ism.grid import GridSpec
+from occgrid_ism.ism import ism_groups
 from occgrid_ism.sensor_model import SensorModel
 import pytest
 
@@ -83,3 +84,29 @@ def test_direct_construction_checks_shapes():
         Footprint([0, 1], [0], [0.0, 0.0], [0, 0], [0, 0], [1.0])
     with pytest.raises(ValueError, match='ring indices'):
         Footprint([0], [3], [0.0], [0.0], [0.0], [1.0])
+
+
+@pytest.mark.parametrize('seed', range(40))
+def test_disc_sector_rings_equal_those_of_its_footprint(seed):
+    """The disc's shortcut (edges only) gives the groups ism_groups finds cell by cell."""
+    rng = np.random.default_rng(seed)
+    fov = math.radians(rng.uniform(2, 180))
+    model = SensorModel(fov, 0.95, 0.02, 0.005, 3.5, 0.05, rng.uniform(0, 0.3), 3.0)
+    disc = FootprintDisc(0.02, (rng.choice([0.0, 0.5]), rng.choice([0.0, 0.5])), model.r_min,
+                         model.r_max, rng.choice([None, 0.05]))
+    # Yaws near +-pi make the FOV cross the disc's -x axis, where theta wraps.
+    yaw = rng.choice([rng.uniform(-7, 7), math.pi - 0.01, -math.pi + 0.01, math.pi])
+    sectors = int(rng.integers(1, 17))
+    fp, dx, dy = disc.footprint(yaw, fov / 2, 500)
+    idx, group_of_cell, group_ring, group_mass, group_count = disc.sector_groups(
+        yaw, fov / 2, sectors, model)
+    want_cell, want_ring, want_mass = ism_groups(fp, model, sectors)
+    np.testing.assert_array_equal(disc.flat_cells(idx, 500), fp.cells)
+    np.testing.assert_array_equal(group_of_cell, want_cell)
+    np.testing.assert_array_equal(group_ring, want_ring)
+    np.testing.assert_allclose(group_mass, want_mass, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(group_count, np.bincount(want_cell))
+    # The footprint is the sensor's FOV: every bearing within half the FOV, every range in.
+    assert np.all(np.abs(fp.bearing) <= fov / 2 + 1e-12)
+    r = np.hypot((dx + 0.5 - disc.offset[0]) * 0.02, (dy + 0.5 - disc.offset[1]) * 0.02)
+    assert np.all((r >= model.r_min - 1e-12) & (r <= model.r_max + 1e-12))

@@ -75,39 +75,52 @@ def test_mapper_validation(kwargs, name):
         OccupancyMapper(GridSpec(0.1, 3, 3), **kwargs)
 
 
-def _lattice_pose(spec, pose, model, position_quantum=0.25, yaw_quantum=1.0 / 32.0):
-    """Snap a pose as the mapper's documented lattice does, computed independently here."""
+def _lattice_pose(spec, pose, position_quantum=0.5):
+    """Snap a position as the mapper's documented lattice does, computed independently here."""
     snapped = []
     for value, origin in zip(pose[:2], (spec.origin_x, spec.origin_y)):
         cells = (value - origin) / spec.resolution
         snapped.append(origin + round(cells / position_quantum) * position_quantum
                        * spec.resolution)
-    step = yaw_quantum * model.fov
-    return snapped[0], snapped[1], round(math.remainder(pose[2], 2 * math.pi) / step) * step
+    return snapped[0], snapped[1], pose[2]
 
 
-@pytest.mark.parametrize('seed', range(12))
+@pytest.mark.parametrize('seed', range(16))
 def test_footprint_of_a_pose_is_that_of_its_lattice_point(seed):
     rng = np.random.default_rng(seed)
     spec = GridSpec(0.02, 400, 400, -4.0, -4.0)
-    model = SensorModel(math.radians(rng.uniform(5, 60)), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05,
-                        2.5)
-    pose = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-7, 7))
+    model = SensorModel(math.radians(rng.uniform(2, 120)), 0.9, 0.02, 0.01, 3.0, 0.05,
+                        rng.uniform(0.0, 0.3), 2.5)
+    # Yaws near +-pi make the FOV cross the disc's -x axis.
+    yaw = rng.choice([rng.uniform(-7, 7), math.pi - 0.01, -math.pi + 0.02])
+    pose = (rng.uniform(-1, 1), rng.uniform(-1, 1), yaw)
     mapper = OccupancyMapper(spec)
-    ours = set(mapper.cells_in_view(model, pose).tolist())
-    snapped = _lattice_pose(spec, pose, model)
-    assert abs(snapped[0] - pose[0]) <= spec.resolution / 8 + 1e-12
-    assert abs(math.remainder(snapped[2] - pose[2], 2 * math.pi)) <= model.fov / 64 + 1e-12
-    truth = set(Footprint.from_grid(spec, snapped, model).cells.tolist())
-    # Equal up to cells whose centre lies on the FOV's boundary to within rounding.
-    assert len(ours ^ truth) <= 2
+    ours = mapper.footprint(model, pose)
+    snapped = _lattice_pose(spec, pose)
+    assert abs(snapped[0] - pose[0]) <= spec.resolution / 4 + 1e-12
+    truth = Footprint.from_grid(spec, snapped, model)
     assert len(ours) > 100
+    # Equal up to cells whose centre lies on the FOV's boundary to within rounding.
+    differ = np.array(sorted(set(ours.cells.tolist()) ^ set(truth.cells.tolist())), int)
+    cx = spec.origin_x + (differ % spec.width + 0.5) * spec.resolution - snapped[0]
+    cy = spec.origin_y + (differ // spec.width + 0.5) * spec.resolution - snapped[1]
+    r = np.hypot(cx, cy)
+    off_axis = np.abs(np.array([math.remainder(a, 2 * math.pi)
+                                for a in np.arctan2(cy, cx) - yaw]))
+    on_boundary = ((np.abs(r - model.r_max) < 1e-9) | (np.abs(r - model.r_min) < 1e-9)
+                   | (np.abs(off_axis - model.fov / 2) < 1e-9))
+    assert np.all(on_boundary), differ[~on_boundary]
+    if np.array_equal(ours.cells, truth.cells):
+        np.testing.assert_array_equal(ours.ring, truth.ring)
+        np.testing.assert_allclose(ours.bearing, truth.bearing, atol=1e-9)
+        np.testing.assert_allclose(ours.cs_lo, truth.cs_lo, atol=1e-9)
+        np.testing.assert_allclose(ours.cs_hi, truth.cs_hi, atol=1e-9)
 
 
 def test_zero_quanta_compute_every_pose_exactly():
     spec = GridSpec(0.02, 300, 300, -3.0, -3.0)
     model = SensorModel(math.radians(15), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05, 2.5)
-    mapper = OccupancyMapper(spec, position_quantum=0.0, yaw_quantum=0.0)
+    mapper = OccupancyMapper(spec, position_quantum=0.0)
     pose = (0.0123, -0.0071, 0.777)
     np.testing.assert_array_equal(mapper.cells_in_view(model, pose),
                                   Footprint.from_grid(spec, pose, model).cells)
