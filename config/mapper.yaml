@@ -9,7 +9,7 @@ ism_mapper:
     origin: [-5.0, 0.0]
     ism: sectoral
     sectors: 3                # the paper's B = 3
-    prior: 0.02               # chosen by measurement, see EVALUATION.md
+    prior: 0.001              # chosen by measurement, see EVALUATION.md
     clamp_min: 0.12
     clamp_max: 0.97
     ring_width: 0.0           # 0 = resolution

@@ -12,7 +12,7 @@ __all__ = ['OccupancyMapper', 'DEFAULT_PRIOR', 'ISM_KINDS']
 
 #: ISM prior ``P(o(c))`` of a cell before looking, chosen by measurement against ground truth
 #: (EVALUATION.md): a realistic obstacle density at centimetre cells, not "unknown".
-DEFAULT_PRIOR = 0.02
+DEFAULT_PRIOR = 0.001
 
 ISM_KINDS = ('sectoral', 'exact')
 

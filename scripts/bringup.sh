@@ -3,12 +3,14 @@
 # wait until every reading is fused, save out/map.{pgm,yaml,png}, print a summary and stop.
 #
 #   ./scripts/bringup.sh [--live] [--scene FILE] [--ism sectoral|exact] [--sectors B] [--prior P]
+#                        [--steps N] [--sweeps N] [--out DIR]
 #
-# --live keeps both nodes running until Ctrl-C. Exit code: 0 done, 2 the map could not be
-# completed, 130 interrupted, 1 bad usage or set-up failure.
+# --live keeps both nodes running until Ctrl-C. Map files go to DIR (default out/), node logs to
+# DIR/log/. Exit code: 0 done, 2 the map could not be completed, 130 interrupted, 1 bad usage
+# or set-up failure.
 set -euo pipefail
-usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; }
-live=0; scene=''; mapper_args=()
+usage() { sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; }
+live=0; scene=''; mapper_args=(); out=out
 while [ $# -gt 0 ]; do
   case "$1" in
     --live) live=1 ;;
@@ -18,6 +20,7 @@ while [ $# -gt 0 ]; do
     --prior) mapper_args+=(-p "prior:=$2"); shift ;;
     --steps) sim_steps="$2"; shift ;;
     --sweeps) sim_sweeps="$2"; shift ;;
+    --out) out="$(realpath -m "$2")"; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "unknown option: $1" >&2; usage >&2; exit 1 ;;
   esac
@@ -27,7 +30,9 @@ done
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 OCCGRID_ISM_KEEP_DOMAIN_ID=1 occgrid_ism_bootstrap
 cd "$OCCGRID_ISM_ROOT"
-mkdir -p out log
+mkdir -p "$out/log"
+logs="$out/log"
+mapper_args+=(-p "map_path:=$out/map")
 share="$(python3 -c 'from ament_index_python.packages import get_package_share_directory as s; print(s("occgrid_ism"))')"
 sim_args=()
 [ -n "$scene" ] && sim_args+=(-p "scene_file:=$scene")
@@ -49,29 +54,29 @@ interrupted() { echo; echo "[occgrid_ism] interrupted: stopping both nodes" >&2;
 trap interrupted INT TERM
 trap stop_nodes EXIT
 
-echo "[occgrid_ism] starting ism_mapper and scan_simulator (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in log/)" >&2
+echo "[occgrid_ism] starting ism_mapper and scan_simulator (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $logs/)" >&2
 (occgrid_ism_exec ism_mapper --ros-args --params-file "$share/config/mapper.yaml" \
-   ${mapper_args[@]+"${mapper_args[@]}"}) >log/ism_mapper.txt 2>&1 &
+   ${mapper_args[@]+"${mapper_args[@]}"}) >"$logs/ism_mapper.txt" 2>&1 &
 pids+=($!)
 if [ "$live" = 1 ]; then
   sim_args+=(-p pattern:=loop)
 else
   # The monitor must be listening before the first reading goes out.
-  monitor_args=(-p out_dir:=out)
+  monitor_args=(-p "out_dir:=$out")
   [ -n "$scene" ] && monitor_args+=(-p "scene_file:=$scene")
   (occgrid_ism_exec bringup_monitor --ros-args "${monitor_args[@]}") &
   monitor=$!
 fi
 sleep 1
 (occgrid_ism_exec scan_simulator --ros-args --params-file "$share/config/scan_simulator.yaml" \
-   ${sim_args[@]+"${sim_args[@]}"}) >log/scan_simulator.txt 2>&1 &
+   ${sim_args[@]+"${sim_args[@]}"}) >"$logs/scan_simulator.txt" 2>&1 &
 pids+=($!)
 
 if [ "$live" = 1 ]; then
   echo "[occgrid_ism] live: map on topic 'map'; Ctrl-C stops both nodes" >&2
   while :; do
     for pid in "${pids[@]}"; do
-      kill -0 "$pid" 2>/dev/null || { echo "[occgrid_ism] a node exited; see log/" >&2; exit 2; }
+      kill -0 "$pid" 2>/dev/null || { echo "[occgrid_ism] a node exited; see $logs/" >&2; exit 2; }
     done
     sleep 1
   done

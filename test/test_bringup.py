@@ -1,0 +1,137 @@
+"""End to end: scripts/bringup.sh on a short demo sweep, judged by the scene's ground truth."""
+
+import math
+import os
+import signal
+import subprocess
+import time
+import uuid
+
+import numpy as np
+import pytest
+import yaml
+
+pytestmark = [pytest.mark.process, pytest.mark.slow]
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SENSOR = (0.0, 0.0)
+
+
+def _processes_with(token):
+    """Return the process ids whose environment holds ``token`` (children inherit it)."""
+    found = []
+    for pid in os.listdir('/proc'):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f'/proc/{pid}/environ', 'rb') as f:
+                if token.encode() in f.read():
+                    found.append(int(pid))
+        except OSError:
+            pass
+    return found
+
+
+def _read_map(yaml_path):
+    """Read the nav2 map_server pair without the package's code: (meta, image, bottom row 0)."""
+    with open(yaml_path) as f:
+        meta = yaml.safe_load(f)
+    with open(os.path.join(os.path.dirname(yaml_path), meta['image']), 'rb') as f:
+        magic, size, maxval, pixels = f.read().split(b'\n', 3)
+    width, height = (int(v) for v in size.split())
+    assert magic == b'P5' and maxval == b'255'
+    image = np.frombuffer(pixels, np.uint8, width * height).reshape(height, width)[::-1]
+    return meta, image
+
+
+def _box_outline(target):
+    cx, cy = target['center']
+    w, h = target['size']
+    c, s = math.cos(target['yaw']), math.sin(target['yaw'])
+    corners = [(-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2)]
+    return [(cx + c * x - s * y, cy + s * x + c * y) for x, y in corners]
+
+
+def _distance_to_outline(px, py, outline):
+    d = np.full(px.shape, np.inf)
+    for (x0, y0), (x1, y1) in zip(outline, outline[1:] + outline[:1]):
+        ex, ey = x1 - x0, y1 - y0
+        t = np.clip(((px - x0) * ex + (py - y0) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        d = np.minimum(d, np.hypot(x0 + t * ex - px, y0 + t * ey - py))
+    return d
+
+
+def _run_bringup(args, env, timeout):
+    return subprocess.run([os.path.join(ROOT, 'scripts', 'bringup.sh')] + args, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def token_env():
+    token = f'OCCGRID_ISM_E2E_{uuid.uuid4().hex}'
+    env = dict(os.environ, OCCGRID_ISM_TEST_TOKEN=token)
+    yield token, env
+    for pid in _processes_with(token):          # never leave a node behind, even on failure
+        os.kill(pid, signal.SIGKILL)
+
+
+def test_demo_bringup_localises_both_targets(tmp_path, token_env):
+    token, env = token_env
+    out = tmp_path / 'out'
+    done = _run_bringup(['--sweeps', '2', '--out', str(out)], env, timeout=110)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert 'readings fused: 32 of 32' in done.stdout, done.stdout
+    time.sleep(0.5)
+    assert _processes_with(token) == [], 'a node outlived bringup.sh'
+
+    meta, image = _read_map(str(out / 'map.yaml'))
+    assert meta['mode'] == 'trinary' and meta['resolution'] == pytest.approx(0.02)
+    assert set(np.unique(image)) <= {0, 205, 254}
+    with open(out / 'map.png', 'rb') as f:
+        assert f.read(8) == b'\x89PNG\r\n\x1a\n'
+    res = meta['resolution']
+    rows, cols = np.indices(image.shape)
+    x = meta['origin'][0] + (cols + 0.5) * res
+    y = meta['origin'][1] + (rows + 0.5) * res
+
+    with open(os.path.join(ROOT, 'config', 'scenes', 'paper_two_targets.yaml')) as f:
+        targets = yaml.safe_load(f)['targets']
+    occupied = image == 0
+    for target in targets:
+        outline = _box_outline(target)
+        nearest = _distance_to_outline(x[occupied], y[occupied], outline).min()
+        assert nearest <= 2 * res, f'no occupied cell within 2 cells of {target["center"]}'
+
+    # In front of the first target, within its angular span and short of it, all is free.
+    outline = _box_outline(targets[0])
+    bearings = [math.atan2(py - SENSOR[1], px - SENSOR[0]) for px, py in outline]
+    near = min(math.hypot(px - SENSOR[0], py - SENSOR[1]) for px, py in outline)
+    bearing = np.arctan2(y - SENSOR[1], x - SENSOR[0])
+    r = np.hypot(x - SENSOR[0], y - SENSOR[1])
+    margin = math.radians(1.0)
+    front = ((bearing > min(bearings) + margin) & (bearing < max(bearings) - margin)
+             & (r > 0.5) & (r < near - 0.25))
+    assert front.sum() > 1000
+    assert np.mean(image[front] == 254) > 0.98, np.mean(image[front] == 254)
+    assert not np.any(image[front] == 0)
+
+
+def test_ctrl_c_stops_both_nodes_and_reports_130(tmp_path, token_env):
+    token, env = token_env
+    proc = subprocess.Popen([os.path.join(ROOT, 'scripts', 'bringup.sh'), '--live', '--out',
+                             str(tmp_path / 'out')], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    nodes = []
+    while time.monotonic() < deadline and len(nodes) < 2:
+        time.sleep(0.5)
+        nodes = [pid for pid in _processes_with(token)
+                 if any(name in open(f'/proc/{pid}/cmdline', 'rb').read()
+                        for name in (b'ism_mapper', b'scan_simulator'))]
+    assert len(nodes) >= 2, 'the nodes did not start'
+    os.killpg(proc.pid, signal.SIGINT)          # what Ctrl-C in a terminal does
+    output, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 130, output
+    time.sleep(0.5)
+    assert _processes_with(token) == [], 'a node outlived Ctrl-C'
+    assert not list((tmp_path / 'out').glob('*.tmp*')), 'a half-written file was left'
