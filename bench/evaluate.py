@@ -1,7 +1,7 @@
 """
 Map quality of each ISM and the nav2 baseline on simulated sweeps (writes EVALUATION numbers).
 
-python3 bench/evaluate.py [--seeds 3] [--priors 0.02] [--ring-widths 0.02]
+python3 bench/evaluate.py [--seeds 3] [--priors P ...] [--ring-widths W ...] [--methods M ...]
 """
 
 import argparse
@@ -12,7 +12,7 @@ import time
 import numpy as np
 from occgrid_ism.evaluation import map_quality, Nav2RangeBaseline, target_errors
 from occgrid_ism.grid import GridSpec
-from occgrid_ism.mapping import OccupancyMapper
+from occgrid_ism.mapping import DEFAULT_PRIOR, OccupancyMapper
 from occgrid_ism.scene import load_scene, Scene
 from occgrid_ism.sensors import preset
 from occgrid_ism.simulator import sample_reading
@@ -81,7 +81,7 @@ def run(scene, method, prior, ring_width, seed, spec):
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--seeds', type=int, default=3)
-    parser.add_argument('--priors', type=float, nargs='+', default=[0.02])
+    parser.add_argument('--priors', type=float, nargs='+', default=[DEFAULT_PRIOR])
     parser.add_argument('--ring-widths', type=float, nargs='+', default=[0.02])
     parser.add_argument('--methods', nargs='+', default=['exact', 'B1', 'B3', 'B8', 'nav2'])
     args = parser.parse_args()

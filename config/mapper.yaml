@@ -13,6 +13,7 @@ ism_mapper:
     clamp_min: 0.12
     clamp_max: 0.97
     ring_width: 0.0           # 0 = resolution
+    position_quantum: 0.5     # footprints for the sensor position snapped to half cells
     publish_rate: 2.0
     map_path: out/map
     sensors:

@@ -254,6 +254,11 @@ class FootprintDisc:
 
     """
 
+    @staticmethod
+    def cells_for(resolution, r_max):
+        """Estimate how many cells a disc of radius ``r_max`` holds (about 44 bytes each)."""
+        return int(math.pi * (r_max / resolution + 1.0) ** 2)
+
     def __init__(self, resolution, offset, r_min, r_max, ring_width=None):
         ring_width = resolution if ring_width is None else float(ring_width)
         self.offset = (float(offset[0]), float(offset[1]))
@@ -269,10 +274,10 @@ class FootprintDisc:
         ring = np.minimum((r[sel_y, sel_x] / ring_width).astype(np.int64), self.n_rings - 1)
         theta = np.arctan2(vy, vx)
         order = np.lexsort((theta, ring))
-        self.ring = ring[order]
+        self.ring = ring[order].astype(np.int32)
         self.theta = theta[order]
-        self.dx = steps[sel_x][order]
-        self.dy = steps[sel_y][order]
+        self.dx = steps[sel_x][order].astype(np.int32)
+        self.dy = steps[sel_y][order].astype(np.int32)
         vx, vy = vx[order], vy[order]
         # Angular extent of each cell around its centre bearing: its corners' bearings.
         ext_lo = np.full(order.size, np.inf)
@@ -354,7 +359,7 @@ class FootprintDisc:
         """Offsets ``dy * width + dx`` of disc cells ``idx`` from the sensor's cell."""
         flat = self._flat.get(width)
         if flat is None:
-            flat = self._flat[width] = self.dy * width + self.dx
+            flat = self._flat[width] = self.dy.astype(np.int64) * width + self.dx
         return flat[idx]
 
     def sector_groups(self, yaw, half, sectors, model):

@@ -16,6 +16,10 @@ DEFAULT_PRIOR = 0.001
 
 ISM_KINDS = ('sectoral', 'exact')
 
+#: Largest FootprintDisc built (about 44 bytes a cell, so some 90 MB): a sensor whose range
+#: needs more (30 m at 2 cm) gets every footprint computed from its exact pose instead.
+MAX_DISC_CELLS = 2_000_000
+
 
 class _View:
     """Where a reading at one pose lands: cells on the map, the plan, the marked generation."""
@@ -85,7 +89,7 @@ class OccupancyMapper:
 
     def __init__(self, grid_spec, ism='sectoral', sectors=3, prior=DEFAULT_PRIOR,
                  clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
-                 position_quantum=0.5, disc_cache_size=8):
+                 position_quantum=0.5, disc_cache_size=4):
         if ism not in ISM_KINDS:
             raise ValueError(f'ism={ism!r} must be one of {ISM_KINDS}')
         if int(sectors) != sectors or not 1 <= int(sectors) <= 1024:
@@ -134,10 +138,11 @@ class OccupancyMapper:
     def _place(self, model, pose):
         if not all(math.isfinite(v) for v in pose):
             raise ValueError(f'pose={pose!r} must be finite')
-        if self.position_quantum == 0.0:
+        res = self.spec.resolution
+        if (self.position_quantum == 0.0
+                or FootprintDisc.cells_for(res, model.r_max) > MAX_DISC_CELLS):
             fp = Footprint.from_grid(self.spec, pose, model, self.ring_width)
             return _View(fp.cells, None, self._plan(model, fp), fp)
-        res = self.spec.resolution
         cell_xy, offset = [], []
         for value, origin in ((pose[0], self.spec.origin_x), (pose[1], self.spec.origin_y)):
             f = (value - origin) / res

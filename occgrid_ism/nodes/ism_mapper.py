@@ -148,6 +148,10 @@ class IsmMapper(Node):
         self.clamp_min = d('clamp_min', 0.12, 'Lower probability clamp of the map', 0.001, 0.499)
         self.clamp_max = d('clamp_max', 0.97, 'Upper probability clamp of the map', 0.501, 0.999)
         self.ring_width = d('ring_width', 0.0, 'Range bin, metres; 0 = resolution', 0.0, 10.0)
+        self.position_quantum = d('position_quantum', 0.5,
+                                  'Sensor positions snap to this fraction of a cell for the '
+                                  'footprint geometry (0 = exact, slower for moving sensors)',
+                                  0.0, 1.0)
         self.publish_rate = d('publish_rate', 2.0, 'Map publications per second', 0.01, 100.0)
         self.stats_period = d('stats_period', 10.0, 'Seconds between counter logs', 0.1, 3600.0)
         self.diagnostics_period = d('diagnostics_period', 1.0,
@@ -172,7 +176,8 @@ class IsmMapper(Node):
         spec = GridSpec(self.resolution, self.width, self.height, self.origin[0], self.origin[1],
                         self.frame_id)
         mapper = OccupancyMapper(spec, self.ism, self.sectors, self.prior, self.clamp_min,
-                                 self.clamp_max, self.ring_width or None)
+                                 self.clamp_max, self.ring_width or None,
+                                 position_quantum=self.position_quantum)
         names = list(self.sensor_names or [])
         if not names:
             raise ParameterError("parameter 'sensors.names' is empty; allowed: a list of one or "
