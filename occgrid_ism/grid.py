@@ -11,7 +11,10 @@ import math
 
 import numpy as np
 
-__all__ = ['GridSpec', 'LogOddsGrid', 'logit']
+__all__ = ['GridSpec', 'LogOddsGrid', 'logit', 'KNOWN_LOG_ODDS']
+
+#: Smallest |log-odds| of a cell that counts as known (P outside 0.4975..0.5025).
+KNOWN_LOG_ODDS = 0.01
 
 
 def logit(p):
@@ -152,9 +155,20 @@ class LogOddsGrid:
         p = 1.0 / (1.0 + np.exp(-self.log_odds.astype(float)))
         return p.reshape(self.spec.height, self.spec.width)
 
+    def known(self):
+        """
+        Cells the readings told something about: observed, and with ``|log-odds| >= 0.01``.
+
+        A cell can be in view and still learn nothing: under the nearest-target model, cells
+        behind a detection are shadowed (eq 29 gives them a log-likelihood ratio of about 0).
+        Reporting them as 50 % would let a trinary consumer (nav2's static layer) take them
+        for free space; they are unknown.
+        """
+        return self.observed & (np.abs(self.log_odds) >= KNOWN_LOG_ODDS)
+
     def occupancy_data(self):
-        """Convert to ``OccupancyGrid.data``: int8, -1 never seen, else ``round(100 * P)``."""
+        """Convert to ``OccupancyGrid.data``: int8, -1 unknown (see :meth:`known`), else 0..100."""
         p = 1.0 / (1.0 + np.exp(-self.log_odds.astype(float)))
         data = np.rint(100.0 * p).astype(np.int8)
-        data[~self.observed] = -1
+        data[~self.known()] = -1
         return data

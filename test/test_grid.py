@@ -139,3 +139,19 @@ def test_map_edge_cuts_the_update_not_the_world():
     np.testing.assert_allclose(small.grid.log_odds.reshape(150, 100), shared, atol=1e-6)
     assert np.count_nonzero(small.grid.observed) < np.count_nonzero(big.grid.observed)
     assert np.count_nonzero(small.grid.observed) > 1000
+
+
+def test_cells_that_learnt_nothing_are_unknown_in_the_map():
+    spec = GridSpec(0.05, 80, 120, -2.0, 0.0)
+    model = SensorModel(math.radians(20), 0.9, 0.03, 0.01, 5.5, 0.05, 0.05, 5.0)
+    mapper = OccupancyMapper(spec, prior=0.001)
+    pose = (0.0, 0.1, math.pi / 2)
+    mapper.integrate(model, pose, 2.0)
+    fp = mapper.footprint(model, pose)
+    data = mapper.grid.occupancy_data()[fp.cells]
+    r = fp.ring_range[fp.ring]
+    # Before the detection: free evidence, known; far behind it: shadowed, unknown.
+    assert np.all(data[r < 1.7] >= 0) and np.all(data[r < 1.7] < 50)
+    assert np.all(data[r > 3.0] == -1)
+    assert np.all(mapper.grid.observed[fp.cells])
+    assert not mapper.grid.known()[fp.cells][r > 3.0].any()

@@ -6,7 +6,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 import numpy as np
 from occgrid_ism.footprint import Footprint
-from occgrid_ism.grid import GridSpec
+from occgrid_ism.grid import GridSpec, KNOWN_LOG_ODDS
 from occgrid_ism.ism import sectoral_ism
 from occgrid_ism.map_io import load_map
 from occgrid_ism.nodes.conversions import pose_msg
@@ -99,9 +99,11 @@ def test_readings_become_free_and_occupied_cells_where_the_core_says(harness):
     grid = np.array(harness.latest_map().data, dtype=int)
     fp, llr = _expected_llr(2.0)
     prior_logit = 0.0
-    expected = np.rint(100 / (1 + np.exp(-(np.clip(llr + prior_logit, math.log(0.12 / 0.88),
-                                                   math.log(0.97 / 0.03)))))).astype(int)
+    fused = np.clip(llr + prior_logit, math.log(0.12 / 0.88), math.log(0.97 / 0.03))
+    expected = np.rint(100 / (1 + np.exp(-fused))).astype(int)
+    expected[np.abs(fused) < KNOWN_LOG_ODDS] = -1          # in view, but nothing learnt
     np.testing.assert_array_equal(grid[fp.cells], expected)
+    assert (expected == -1).sum() > 10, 'cells shadowed by the detection stay unknown'
     assert np.all(np.delete(grid, fp.cells) == -1)
     assert (grid[fp.cells] < 50).sum() > 100 and (grid[fp.cells] > 50).sum() > 3
 
@@ -182,7 +184,7 @@ def test_pose_topic_pairing(tmp_path):
         assert h.mapper.stats()['fused'] == 1
         grid = np.array(h.latest_map().data, dtype=int)
         fp, _ = _expected_llr(2.0)
-        assert np.all(grid[fp.cells] >= 0)
+        assert np.all(grid[fp.cells[fp.ring_range[fp.ring] < 1.8]] >= 0)
         # A reading newer than every pose waits for one; when the next pose comes, the latest
         # pose at or before the reading is 0.5 s old, beyond the tolerance: dropped.
         h.pub.publish(_range(2.0, stamp=(stamp + rclpy_duration(0.5)).to_msg()))

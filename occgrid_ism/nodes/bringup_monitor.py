@@ -122,7 +122,7 @@ def _summarise(node):
     png = os.path.join(node.out_dir, 'map.png')
     render_map(png, probability, observed, spec, scene, node.poses, math.radians(15), 10.0)
     print(f'readings fused: {node.received} of {node.sent}')
-    print(f'map quality on {quality["observed"]} observed cells: AUC {quality["auc"]:.3f}, '
+    print(f'map quality on {quality["observed"]} known cells (not -1): AUC {quality["auc"]:.3f}, '
           f'Brier {quality["brier"]:.3f}, free recall {quality["free_recall"]:.3f}, '
           f'false occupied {quality["false_occupied"]:.4f}')
     print('target errors (m): ' + ', '.join(f'{e:.3f}' for e in errors))

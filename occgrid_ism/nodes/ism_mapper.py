@@ -380,7 +380,7 @@ class IsmMapper(Node):
     def save(self):
         """Write the nav2 map_server pair; return the two paths."""
         grid = self.mapper.grid
-        observed = grid.observed.reshape(self.spec.height, self.spec.width)
+        observed = grid.known().reshape(self.spec.height, self.spec.width)
         return save_map(self.map_path, grid.probability(), observed, self.spec)
 
     def on_save_map(self, request, response):
