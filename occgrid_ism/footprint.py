@@ -373,8 +373,9 @@ class FootprintDisc:
         -------
         idx : ndarray of int
             Disc indices of the footprint's cells, in footprint order.
-        group_of_cell, group_ring, group_mass, group_count : ndarray
-            As :func:`occgrid_ism.ism.ism_groups` gives them, and the cells of each group.
+        group_ring, group_mass, group_count : ndarray
+            As :func:`occgrid_ism.ism.ism_groups` gives them, and the cells of each group (the
+            groups are runs of consecutive cells).
 
         """
         beta = -half + np.arange(1, sectors) * (2.0 * half / sectors)
@@ -382,7 +383,7 @@ class FootprintDisc:
         idx, counts, first = self._indices(starts, ends)
         if idx.size == 0:
             empty = np.empty(0, np.int64)
-            return idx, empty, empty, np.empty(0), empty
+            return idx, empty, np.empty(0), empty
         # Footprint positions of every ring's sector edges: ring start, inner edges, ring end.
         ring_first = first[::per_ring]
         ring_size = counts.reshape(self.n_rings, per_ring).sum(axis=1)
@@ -415,8 +416,7 @@ class FootprintDisc:
         cs_lo = np.clip(cs_lo, -half, half)
         cs_hi = np.maximum(np.clip(cs_hi, -half, half), cs_lo)
         group_mass = np.maximum(model.chi_cdf(cs_hi) - model.chi_cdf(cs_lo), 0.0)
-        group_of_cell = np.repeat(np.arange(group_ring.size), group_count)
-        return idx, group_of_cell, group_ring, group_mass, group_count
+        return idx, group_ring, group_mass, group_count
 
     def footprint(self, yaw, half, width):
         """

@@ -90,8 +90,10 @@ def ism_groups(footprint, model, sectors=None):
         step = np.diff(label)
         if np.all(step >= 0):
             # Sorted by ring then bearing (as from_grid builds them): groups are runs.
+            starts = np.concatenate(([0], np.flatnonzero(step) + 1))
             group_of_cell = np.concatenate(([0], np.cumsum(step > 0)))
-            labels = label[np.concatenate(([0], np.flatnonzero(step) + 1))]
+            labels = label[starts]
+            cache[('runs', model.key(), sectors)] = np.diff(np.append(starts, label.size))
         else:
             labels, group_of_cell = np.unique(label, return_inverse=True)
         group_mass = np.bincount(group_of_cell, mass, minlength=labels.size)
@@ -121,25 +123,30 @@ class IsmPlan:
     matter: the posterior stays within rounding of eq 4.
     """
 
-    def __init__(self, model, ring_range, groups, prior, group_count=None):
+    def __init__(self, model, ring_range, group_ring, group_mass, prior, group_of_cell=None,
+                 group_count=None):
         """
-        Prepare from ``groups = (group_of_cell, group_ring, group_mass)`` (see ism_groups).
+        Prepare from the groups of a footprint's cells (see :func:`ism_groups`).
 
-        ``group_of_cell`` is ``None`` for the exact ISM (every cell its own group);
-        ``group_count``, the cells per group, saves counting them.
+        Groups sorted by ring, ``group_ring`` and ``group_mass`` each. With neither
+        ``group_of_cell`` nor ``group_count``, every cell is its own group: the exact ISM.
+        ``group_count`` alone says the groups are runs of consecutive cells (as footprints sorted
+        by ring then bearing give them); ``group_of_cell`` assigns cells freely.
         """
-        group_of_cell, group_ring, d_g = groups
-        sectoral = group_of_cell is not None
+        d_g = group_mass
+        sectoral = group_of_cell is not None or group_count is not None
         if not sectoral:
-            group_of_cell = np.arange(group_ring.size)
+            group_count = np.ones(group_ring.size, np.int64)
+        elif group_count is None:
+            group_count = np.bincount(group_of_cell, minlength=group_ring.size)
         n_rings = int(ring_range.size)
         self.model_key = model.key()
-        self.n_cells = int(group_of_cell.size)
+        self.n_cells = int(group_count.sum())
         self.uniform = uniform = prior.ndim == 0
+        if not uniform and group_of_cell is None:
+            group_of_cell = np.repeat(np.arange(group_ring.size), group_count)
         log_e_cell = np.log1p(-prior)
         if uniform:
-            if group_count is None:
-                group_count = np.bincount(group_of_cell, minlength=group_ring.size)
             log_e_g = group_count * float(log_e_cell)
         else:
             log_e_g = np.bincount(group_of_cell, log_e_cell, minlength=group_ring.size)
@@ -162,14 +169,18 @@ class IsmPlan:
 
         # Items: one per group when the prior is uniform (all its cells share one llr),
         # else one per cell. Either way they come sorted by ring.
+        # Items to cells: a gather, a repeat of runs, or nothing (items are the cells).
+        self.cell_item = self.cell_run = None
         if uniform:
             item_group = np.arange(group_ring.size)
             log_e_item = np.full(group_ring.size, float(log_e_cell))
-            self.cell_item = group_of_cell if sectoral else None
+            if group_of_cell is not None:
+                self.cell_item = group_of_cell
+            elif sectoral:
+                self.cell_run = group_count
         else:
             item_group = group_of_cell
             log_e_item = log_e_cell
-            self.cell_item = None
         item_ring = group_ring[item_group]
         self.ring_items = np.bincount(item_ring, minlength=n_rings)
         d_i, e_gi, o_gi = d_g[item_group], e_g[item_group], o_g[item_group]
@@ -261,8 +272,10 @@ class IsmPlan:
     def cell_llr(self, z):
         """Log-likelihood ratio per cell of the footprint for reading ``z`` (eq 2)."""
         llr = self.item_llr(z)
+        if self.cell_run is not None:
+            return np.repeat(llr, self.cell_run)
         if self.cell_item is not None:
-            llr = llr[self.cell_item]
+            return llr[self.cell_item]
         return llr
 
 
@@ -284,10 +297,17 @@ def prepare_ism(model, footprint, prior, sectors=None):
     key = ('plan', model.key(), sectors, float(prior)) if prior.ndim == 0 else None
     cache = footprint._cache
     if key not in cache:
-        groups = ism_groups(footprint, model, sectors)
+        group_of_cell, group_ring, group_mass = ism_groups(footprint, model, sectors)
         if sectors is None:
-            groups = (None,) + groups[1:]
-        plan = IsmPlan(model, footprint.ring_range, groups, prior)
+            plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior)
+        else:
+            runs = footprint._cache.get(('runs', model.key(), sectors))
+            if runs is not None:
+                plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
+                               group_count=runs)
+            else:
+                plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
+                               group_of_cell=group_of_cell)
         if key is None:
             return plan.bind(model)
         cache[key] = plan

@@ -163,7 +163,8 @@ class OccupancyMapper:
         half = model.fov / 2.0
         if self.ism == 'sectoral':
             # Sector-rings straight from the disc: no per-cell geometry (FootprintDisc).
-            idx, *groups, count = disc.sector_groups(pose[2], half, self.sectors, model)
+            idx, group_ring, group_mass, count = disc.sector_groups(pose[2], half,
+                                                                    self.sectors, model)
             flat = disc.flat_cells(idx, width)
             source = (disc, pose[2], half, width)
         else:
@@ -182,8 +183,8 @@ class OccupancyMapper:
         if cells.size == 0:
             plan = None
         elif self.ism == 'sectoral':
-            plan = IsmPlan(model, disc.ring_range, tuple(groups),
-                           np.asarray(self.prior), count).bind(model)
+            plan = IsmPlan(model, disc.ring_range, group_ring, group_mass,
+                           np.asarray(self.prior), group_count=count).bind(model)
         else:
             plan = self._plan(model, source)
         return _View(cells, on_grid, plan, source)

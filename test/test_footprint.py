@@ -98,11 +98,10 @@ def test_disc_sector_rings_equal_those_of_its_footprint(seed):
     yaw = rng.choice([rng.uniform(-7, 7), math.pi - 0.01, -math.pi + 0.01, math.pi])
     sectors = int(rng.integers(1, 17))
     fp, dx, dy = disc.footprint(yaw, fov / 2, 500)
-    idx, group_of_cell, group_ring, group_mass, group_count = disc.sector_groups(
-        yaw, fov / 2, sectors, model)
+    idx, group_ring, group_mass, group_count = disc.sector_groups(yaw, fov / 2, sectors, model)
     want_cell, want_ring, want_mass = ism_groups(fp, model, sectors)
     np.testing.assert_array_equal(disc.flat_cells(idx, 500), fp.cells)
-    np.testing.assert_array_equal(group_of_cell, want_cell)
+    np.testing.assert_array_equal(np.repeat(np.arange(group_ring.size), group_count), want_cell)
     np.testing.assert_array_equal(group_ring, want_ring)
     np.testing.assert_allclose(group_mass, want_mass, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(group_count, np.bincount(want_cell))

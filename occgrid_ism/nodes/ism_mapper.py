@@ -124,11 +124,28 @@ class IsmMapper(Node):
         self._latencies_ns = []
         self._map_publications = 0
         self.create_timer(self.diagnostics_period, self.publish_diagnostics)
+        self._prepare_static_footprints()
         self.publish_map()
         self.get_logger().info(
             f'{len(self.sensors)} sensor(s), {self.spec.width}x{self.spec.height} cells at '
             f'{self.spec.resolution} m, ism={self.mapper.ism} sectors={self.mapper.sectors} '
             f'prior={self.mapper.prior}')
+
+    def _prepare_static_footprints(self):
+        """Build the footprints of fixed sensors now: their first readings then wait for none."""
+        start, count = time.perf_counter(), 0
+        for sensor in self.sensors:
+            device = sensor.preset
+            fixed = (device.fov, device.min_range, device.max_range)
+            if sensor.pose_kind != 'static' or None in fixed:
+                continue                         # the Range messages complete the model
+            model = sensor.model(device.fov / device.segments, device.min_range,
+                                 device.max_range)
+            self.mapper.cells_in_view(model, sensor.pose_value)
+            count += 1
+        if count:
+            self.get_logger().info(f'prepared {count} fixed footprint(s) in '
+                                   f'{time.perf_counter() - start:.2f} s')
 
     # -- parameters ---------------------------------------------------------------------------
 
