@@ -143,40 +143,26 @@ class OccupancyMapper:
                 or FootprintDisc.cells_for(res, model.r_max) > MAX_DISC_CELLS):
             fp = Footprint.from_grid(self.spec, pose, model, self.ring_width)
             return _View(fp.cells, None, self._plan(model, fp), fp)
-        cell_xy, offset = [], []
-        for value, origin in ((pose[0], self.spec.origin_x), (pose[1], self.spec.origin_y)):
-            f = (value - origin) / res
-            i = math.floor(f)
-            frac = round((f - i) / self.position_quantum) * self.position_quantum
-            if frac >= 1.0:
-                i, frac = i + 1, 0.0
-            cell_xy.append(i)
-            offset.append(frac)
-        key = (res, offset[0], offset[1], model.r_min, model.r_max, self.ring_width)
-        disc = self._discs.get(key)
-        if disc is None:
-            disc = FootprintDisc(res, offset, model.r_min, model.r_max, self.ring_width)
-            _remember(self._discs, key, disc, self._disc_cache_size)
-        else:
-            self._discs.move_to_end(key)
+        (ix, iy), offset = self._lattice_point(pose)
+        disc = self._disc(offset, model)
+        yaw, half = pose[2], model.fov / 2.0
         width, height = self.spec.width, self.spec.height
-        half = model.fov / 2.0
         if self.ism == 'sectoral':
             # Sector-rings straight from the disc: no per-cell geometry (FootprintDisc).
-            idx, group_ring, group_mass, count = disc.sector_groups(pose[2], half,
-                                                                    self.sectors, model)
-            flat = disc.flat_cells(idx, width)
-            source = (disc, pose[2], half, width)
+            idx, group_ring, group_mass, count = disc.sector_groups(yaw, half, self.sectors,
+                                                                    model)
+            relative = disc.flat_cells(idx, width)
+            source = (disc, yaw, half, width)
         else:
-            fp, _, _ = disc.footprint(pose[2], half, width)
-            idx, flat, source = None, fp.cells, fp
-        ix, iy = cell_xy
+            source = disc.footprint(yaw, half, width)[0]
+            idx, relative = None, source.cells
         x_lo, x_hi, y_lo, y_hi = disc.bounds
         if 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height:
-            cells, on_grid = flat + (iy * width + ix), None
+            cells, on_grid = relative + (iy * width + ix), None
         else:
+            # Part of the FOV is off the map: update only the cells on it.
             if idx is None:
-                idx = disc.footprint_indices(pose[2], half)
+                idx = disc.footprint_indices(yaw, half)
             gx, gy = disc.dx[idx] + ix, disc.dy[idx] + iy
             on_grid = (gx >= 0) & (gx < width) & (gy >= 0) & (gy < height)
             cells = (gy * width + gx)[on_grid]
@@ -188,6 +174,31 @@ class OccupancyMapper:
         else:
             plan = self._plan(model, source)
         return _View(cells, on_grid, plan, source)
+
+    def _lattice_point(self, pose):
+        """Return the sensor's cell ``(ix, iy)`` and its offset in it, snapped to the lattice."""
+        cell, offset = [], []
+        for value, origin in ((pose[0], self.spec.origin_x), (pose[1], self.spec.origin_y)):
+            f = (value - origin) / self.spec.resolution
+            i = math.floor(f)
+            frac = round((f - i) / self.position_quantum) * self.position_quantum
+            if frac >= 1.0:
+                i, frac = i + 1, 0.0
+            cell.append(i)
+            offset.append(frac)
+        return cell, tuple(offset)
+
+    def _disc(self, offset, model):
+        """Return the cached FootprintDisc of a sub-cell offset and a sensor range."""
+        key = (offset, model.r_min, model.r_max, self.ring_width)
+        disc = self._discs.get(key)
+        if disc is None:
+            disc = FootprintDisc(self.spec.resolution, offset, model.r_min, model.r_max,
+                                 self.ring_width)
+            _remember(self._discs, key, disc, self._disc_cache_size)
+        else:
+            self._discs.move_to_end(key)
+        return disc
 
     def inverse_model(self, model, footprint, z):
         """Per-cell log-likelihood ratio of reading ``z`` (``+Inf`` is a miss at ``z_max``)."""
