@@ -222,3 +222,30 @@ def test_multi_segment_device_expands_to_one_sensor_per_segment(tmp_path):
         np.testing.assert_allclose(np.diff(yaws), math.radians(6.0))
         assert yaws[0] == pytest.approx(-math.radians(21.0))
         node.destroy_node()
+
+
+def test_diagnostics_report_counters_and_latency(tmp_path):
+    with ros_context() as (context, executor):
+        # Reports on demand only, so that one report sees all three readings.
+        _check_diagnostics(_Harness(context, executor,
+                                    _params(tmp_path, diagnostics_period=3600.0)))
+
+
+def _check_diagnostics(harness):
+    from diagnostic_msgs.msg import DiagnosticArray
+    reports = []
+    harness.peer.create_subscription(DiagnosticArray, 'diagnostics', reports.append, 10)
+    stamp = harness.peer.get_clock().now().to_msg()
+    harness.send(_range(2.0, stamp=stamp), _range(1.5, stamp=stamp), _range(math.nan))
+    harness.mapper.publish_diagnostics()
+    assert spin_until(harness.executor, lambda: any(
+        'latency_samples' in {kv.key for kv in r.status[0].values} for r in reports))
+    status = [r.status[0] for r in reports
+              if 'latency_samples' in {kv.key for kv in r.status[0].values}][-1]
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.name == 'ism_mapper: fusion'
+    assert values['readings_fused'] == '2' and values['readings_dropped'] == '1'
+    assert values['dropped_invalid'] == '1' and values['latency_samples'] == '2'
+    # Stamped just before sending, fused within the test's own spinning: well under 5 s.
+    assert 0.0 <= float(values['latency_mean_ms']) < 5000.0
+    assert float(values['latency_p99_ms']) >= float(values['latency_mean_ms'])
