@@ -114,19 +114,29 @@ class OccupancyMapper:
         self._cache_size = int(cache_size)
         self._disc_cache_size = int(disc_cache_size)
         self._views = OrderedDict()
+        self._seen = OrderedDict()
         self._discs = OrderedDict()
 
     def footprint(self, model, pose):
         """Return, as a Footprint, the map cells a reading of ``model`` at ``pose`` updates."""
-        return self._view(model, pose).footprint()
+        return self._view(model, pose, keep=True).footprint()
 
-    def _view(self, model, pose):
-        """Return where a reading of ``model`` at ``pose`` lands, cached."""
+    def _view(self, model, pose, keep=False):
+        """
+        Return where a reading of ``model`` at ``pose`` lands.
+
+        A pose's view is kept from its second reading on (or at once with ``keep``): a fixed
+        sensor reuses it, while a moving one, whose poses never repeat, does not fill the cache
+        with views it will not see again.
+        """
         key = (model.key(), pose[0], pose[1], pose[2])
         view = self._views.get(key)
         if view is None:
             view = self._place(model, tuple(float(v) for v in pose))
-            _remember(self._views, key, view, self._cache_size)
+            if keep or key in self._seen:
+                _remember(self._views, key, view, self._cache_size)
+            else:
+                _remember(self._seen, key, None, self._cache_size)
         elif self._cache_size > 1:
             self._views.move_to_end(key)
         return view
@@ -245,7 +255,7 @@ class OccupancyMapper:
 
     def cells_in_view(self, model, pose):
         """Flat indices of the cells a reading at ``pose`` would update."""
-        return self._view(model, pose).cells.copy()
+        return self._view(model, pose, keep=True).cells.copy()
 
 
 def _remember(cache, key, value, size):
