@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 from occgrid_ism.evaluation import map_quality, Nav2RangeBaseline, target_errors
-from occgrid_ism.grid import GridSpec
+from occgrid_ism.grid import GridSpec, KNOWN_LOG_ODDS
 from occgrid_ism.mapping import DEFAULT_PRIOR, OccupancyMapper
 from occgrid_ism.scene import load_scene, Scene
 from occgrid_ism.sensors import preset
@@ -57,27 +57,31 @@ def run(scene, method, prior, ring_width, seed, spec):
     if method == 'nav2':
         mapper = OccupancyMapper(spec, prior=prior, ring_width=ring_width)
         baseline = Nav2RangeBaseline(spec)
-        mapper.cells_in_view(model, readings[0][0])      # build the footprint disc untimed
+        mapper.prepare(model, readings[0][0])      # build the footprint disc untimed
         start = time.perf_counter()
         for pose, z in readings:
             baseline.integrate(mapper.footprint(model, pose), model.fov, z)
         elapsed = time.perf_counter() - start
         p, observed = baseline.probability().reshape(-1), baseline.observed
+        log_odds = baseline.log_odds
     else:
         ism, sectors = ('exact', 1) if method == 'exact' else ('sectoral', int(method[1:]))
         mapper = OccupancyMapper(spec, ism=ism, sectors=sectors, prior=prior,
                                  ring_width=ring_width)
-        mapper.cells_in_view(model, readings[0][0])      # build the footprint disc untimed
+        mapper.prepare(model, readings[0][0])      # build the footprint disc untimed
         start = time.perf_counter()
         for pose, z in readings:
             mapper.integrate(model, pose, z)
         elapsed = time.perf_counter() - start
         p, observed = mapper.grid.probability().reshape(-1), mapper.grid.observed
+        log_odds = mapper.grid.log_odds
     q = map_quality(p, observed, scene.occupancy(spec).reshape(-1))
     q['target_err'] = float(np.median(target_errors(p.reshape(spec.height, spec.width),
                                                     spec, scene)))
     q['ms_per_reading'] = 1e3 * elapsed / len(readings)
-    q['known'] = float(np.mean(np.abs(p[observed] - 0.5) >= 0.0025)) if observed.any() else 0.0
+    # The map's own rule for "learnt something" (LogOddsGrid.known), applied to both methods.
+    known = np.abs(log_odds[observed]) >= KNOWN_LOG_ODDS
+    q['known'] = float(known.mean()) if known.size else 0.0
     return q
 
 

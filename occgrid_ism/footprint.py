@@ -297,12 +297,6 @@ class FootprintDisc:
         self.bounds = ((int(self.dx.min()), int(self.dx.max()), int(self.dy.min()),
                         int(self.dy.max())) if order.size else (0, 0, 0, 0))
 
-    @property
-    def nbytes(self):
-        """Memory held by the disc's arrays, bytes."""
-        arrays = [self.ring, self.theta, self.dx, self.dy, self.ext_lo, self.ext_hi, self._key]
-        return sum(a.nbytes for a in arrays) + sum(a.nbytes for a in self._flat.values())
-
     def _runs(self, yaw, half, inner=None):
         """
         Return each run of cells within ``half`` of ``yaw``: start, end, bearing shift.

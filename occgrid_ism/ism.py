@@ -90,10 +90,8 @@ def ism_groups(footprint, model, sectors=None):
         step = np.diff(label)
         if np.all(step >= 0):
             # Sorted by ring then bearing (as from_grid builds them): groups are runs.
-            starts = np.concatenate(([0], np.flatnonzero(step) + 1))
             group_of_cell = np.concatenate(([0], np.cumsum(step > 0)))
-            labels = label[starts]
-            cache[('runs', model.key(), sectors)] = np.diff(np.append(starts, label.size))
+            labels = label[np.concatenate(([0], np.flatnonzero(step) + 1))]
         else:
             labels, group_of_cell = np.unique(label, return_inverse=True)
         group_mass = np.bincount(group_of_cell, mass, minlength=labels.size)
@@ -131,7 +129,8 @@ class IsmPlan:
         Groups sorted by ring, ``group_ring`` and ``group_mass`` each. With neither
         ``group_of_cell`` nor ``group_count``, every cell is its own group: the exact ISM.
         ``group_count`` alone says the groups are runs of consecutive cells (as footprints sorted
-        by ring then bearing give them); ``group_of_cell`` assigns cells freely.
+        by ring then bearing give them); ``group_of_cell`` assigns cells freely (runs too, when
+        it never decreases).
         """
         d_g = group_mass
         sectoral = group_of_cell is not None or group_count is not None
@@ -140,7 +139,7 @@ class IsmPlan:
         elif group_count is None:
             group_count = np.bincount(group_of_cell, minlength=group_ring.size)
         n_rings = int(ring_range.size)
-        self.model_key = model.key()
+        self._log_miss_density = model.log_miss_density
         self.n_cells = int(group_count.sum())
         self.uniform = uniform = prior.ndim == 0
         if not uniform and group_of_cell is None:
@@ -168,16 +167,16 @@ class IsmPlan:
         self.w_hit = d_r
 
         # Items: one per group when the prior is uniform (all its cells share one llr),
-        # else one per cell. Either way they come sorted by ring.
-        # Items to cells: a gather, a repeat of runs, or nothing (items are the cells).
+        # else one per cell; either way sorted by ring. Items reach their cells by a repeat
+        # (groups are runs of cells), a gather, or not at all (items are the cells).
         self.cell_item = self.cell_run = None
         if uniform:
             item_group = np.arange(group_ring.size)
             log_e_item = np.full(group_ring.size, float(log_e_cell))
-            if group_of_cell is not None:
+            if group_of_cell is None or np.all(np.diff(group_of_cell) >= 0):
+                self.cell_run = group_count if sectoral else None
+            else:
                 self.cell_item = group_of_cell
-            elif sectoral:
-                self.cell_run = group_count
         else:
             item_group = group_of_cell
             log_e_item = log_e_cell
@@ -233,13 +232,6 @@ class IsmPlan:
         q *= math.exp(-self.min_log_e)
         return c, b, a, q
 
-    def bind(self, model):
-        """Check that ``model`` is the one the plan was built for; keep its miss terms."""
-        if model.key() != self.model_key:
-            raise ValueError('the plan was prepared for another sensor model')
-        self._log_miss_density = model.log_miss_density
-        return self
-
     def item_llr(self, z):
         """Log-likelihood ratio per item (group or cell) for reading ``z``."""
         terms = self._ring_terms(z)
@@ -269,9 +261,9 @@ class IsmPlan:
         x /= y
         return np.log(x, out=x)
 
-    def cell_llr(self, z):
-        """Log-likelihood ratio per cell of the footprint for reading ``z`` (eq 2)."""
-        llr = self.item_llr(z)
+    def cell_llr(self, z, dtype=np.float64):
+        """Return the log-likelihood ratio of each cell for reading ``z`` (eq 2), in ``dtype``."""
+        llr = self.item_llr(z).astype(dtype, copy=False)
         if self.cell_run is not None:
             return np.repeat(llr, self.cell_run)
         if self.cell_item is not None:
@@ -298,20 +290,12 @@ def prepare_ism(model, footprint, prior, sectors=None):
     cache = footprint._cache
     if key not in cache:
         group_of_cell, group_ring, group_mass = ism_groups(footprint, model, sectors)
-        if sectors is None:
-            plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior)
-        else:
-            runs = footprint._cache.get(('runs', model.key(), sectors))
-            if runs is not None:
-                plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
-                               group_count=runs)
-            else:
-                plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
-                               group_of_cell=group_of_cell)
+        plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
+                       group_of_cell=None if sectors is None else group_of_cell)
         if key is None:
-            return plan.bind(model)
+            return plan
         cache[key] = plan
-    return cache[key].bind(model)
+    return cache[key]
 
 
 def _linear_ism(model, footprint, z, prior, sectors):

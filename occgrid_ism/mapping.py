@@ -6,7 +6,7 @@ import math
 import numpy as np
 from occgrid_ism.footprint import Footprint, FootprintDisc
 from occgrid_ism.grid import LogOddsGrid
-from occgrid_ism.ism import exact_ism, IsmPlan, prepare_ism, sectoral_ism
+from occgrid_ism.ism import IsmPlan, prepare_ism
 
 __all__ = ['OccupancyMapper', 'DEFAULT_PRIOR', 'ISM_KINDS']
 
@@ -24,23 +24,20 @@ MAX_DISC_CELLS = 2_000_000
 class _View:
     """Where a reading at one pose lands: cells on the map, the plan, the marked generation."""
 
-    __slots__ = ('cells', 'on_grid', 'plan', 'source', 'generation', '_footprint')
+    __slots__ = ('cells', 'on_grid', 'plan', 'generation', '_make_footprint', '_footprint')
 
-    def __init__(self, cells, on_grid, plan, source):
+    def __init__(self, cells, on_grid, plan, make_footprint):
         self.cells = cells
         self.on_grid = on_grid
         self.plan = plan
-        self.source = source
         self.generation = -1
+        self._make_footprint = make_footprint      # the whole footprint, built on request
         self._footprint = None
 
     def footprint(self):
         """Return the footprint of the cells on the map, in map indices."""
         if self._footprint is None:
-            fp = self.source
-            if isinstance(fp, tuple):            # (disc, yaw, half, width): build it now
-                disc, yaw, half, width = fp
-                fp = self.source = disc.footprint(yaw, half, width)[0]
+            fp = self._make_footprint()
             keep = slice(None) if self.on_grid is None else self.on_grid
             self._footprint = Footprint(self.cells, fp.ring[keep], fp.bearing[keep],
                                         fp.cs_lo[keep], fp.cs_hi[keep], fp.ring_range)
@@ -152,7 +149,7 @@ class OccupancyMapper:
         if (self.position_quantum == 0.0
                 or FootprintDisc.cells_for(res, model.r_max) > MAX_DISC_CELLS):
             fp = Footprint.from_grid(self.spec, pose, model, self.ring_width)
-            return _View(fp.cells, None, self._plan(model, fp), fp)
+            return _View(fp.cells, None, self._plan(model, fp), lambda: fp)
         (ix, iy), offset = self._lattice_point(pose)
         disc = self._disc(offset, model)
         yaw, half = pose[2], model.fov / 2.0
@@ -162,10 +159,10 @@ class OccupancyMapper:
             idx, group_ring, group_mass, count = disc.sector_groups(yaw, half, self.sectors,
                                                                     model)
             relative = disc.flat_cells(idx, width)
-            source = (disc, yaw, half, width)
+            fp = None
         else:
-            source = disc.footprint(yaw, half, width)[0]
-            idx, relative = None, source.cells
+            fp = disc.footprint(yaw, half, width)[0]
+            idx, relative = None, fp.cells
         x_lo, x_hi, y_lo, y_hi = disc.bounds
         if 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height:
             cells, on_grid = relative + (iy * width + ix), None
@@ -180,10 +177,12 @@ class OccupancyMapper:
             plan = None
         elif self.ism == 'sectoral':
             plan = IsmPlan(model, disc.ring_range, group_ring, group_mass,
-                           np.asarray(self.prior), group_count=count).bind(model)
+                           np.asarray(self.prior), group_count=count)
         else:
-            plan = self._plan(model, source)
-        return _View(cells, on_grid, plan, source)
+            plan = self._plan(model, fp)
+        return _View(cells, on_grid, plan,
+                     (lambda: fp) if fp is not None else
+                     (lambda: disc.footprint(yaw, half, width)[0]))
 
     def _lattice_point(self, pose):
         """Return the sensor's cell ``(ix, iy)`` and its offset in it, snapped to the lattice."""
@@ -210,14 +209,6 @@ class OccupancyMapper:
             self._discs.move_to_end(key)
         return disc
 
-    def inverse_model(self, model, footprint, z):
-        """Per-cell log-likelihood ratio of reading ``z`` (``+Inf`` is a miss at ``z_max``)."""
-        if z == math.inf:
-            z = model.z_max
-        if self.ism == 'exact':
-            return exact_ism(model, footprint, z, self.prior)
-        return sectoral_ism(model, footprint, z, self.prior, self.sectors)
-
     def integrate(self, model, pose, z):
         """
         Fuse one reading ``z`` of a sensor ``model`` at ``pose``.
@@ -236,7 +227,7 @@ class OccupancyMapper:
         view = self._view(model, pose)
         if view.plan is None:
             return 0
-        llr = view.plan.bind(model).cell_llr(z)
+        llr = view.plan.cell_llr(z, self.grid.log_odds.dtype)     # float32: the map's own
         if view.on_grid is not None:
             llr = llr[view.on_grid]
         grid = self.grid
@@ -252,6 +243,10 @@ class OccupancyMapper:
     def probability(self):
         """Fused occupancy probability, shape (height, width)."""
         return self.grid.probability()
+
+    def prepare(self, model, pose):
+        """Compute and keep the footprint and ISM plan of ``model`` at ``pose`` now."""
+        self._view(model, pose, keep=True)
 
     def cells_in_view(self, model, pose):
         """Flat indices of the cells a reading at ``pose`` would update."""

@@ -3,7 +3,6 @@
 from collections import deque
 import math
 import re
-import signal
 import sys
 import time
 
@@ -16,14 +15,12 @@ from occgrid_ism.mapping import DEFAULT_PRIOR, ISM_KINDS, OccupancyMapper
 from occgrid_ism.nodes.conversions import (classify_range, DROP_REASONS, occupancy_grid_msg,
                                            pose_xyyaw, stamp_ns)
 from occgrid_ism.nodes.parameters import declare, ParameterError
+from occgrid_ism.nodes.spin import run_node
 from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Range
 from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
@@ -141,7 +138,7 @@ class IsmMapper(Node):
                 continue                         # the Range messages complete the model
             model = sensor.model(device.fov / device.segments, device.min_range,
                                  device.max_range)
-            self.mapper.cells_in_view(model, sensor.pose_value)
+            self.mapper.prepare(model, sensor.pose_value)
             count += 1
         if count:
             self.get_logger().info(f'prepared {count} fixed footprint(s) in '
@@ -419,9 +416,15 @@ class IsmMapper(Node):
         return response
 
     def stats(self):
-        """Counters: fused readings, per-sensor accepted and dropped, busy time."""
+        """Counters: fused readings, dropped by reason (all sensors), per sensor, busy time."""
+        dropped = {}
+        for sensor in self.sensors:
+            for reason, count in sensor.dropped.items():
+                if count:
+                    dropped[reason] = dropped.get(reason, 0) + count
         return {
             'fused': self._fused,
+            'dropped': dropped,
             'busy_s': self._busy_s,
             'sensors': {s.name: {'accepted': s.accepted,
                                  'dropped': {k: v for k, v in s.dropped.items() if v}}
@@ -436,10 +439,7 @@ class IsmMapper(Node):
         fused since the last report (meaningful when stamps come from this machine's clock).
         """
         stats = self.stats()
-        dropped = {}
-        for sensor in stats['sensors'].values():
-            for reason, count in sensor['dropped'].items():
-                dropped[reason] = dropped.get(reason, 0) + count
+        dropped = stats['dropped']
         values = {
             'readings_received': self._received,
             'readings_fused': stats['fused'],
@@ -469,48 +469,26 @@ class IsmMapper(Node):
     def log_stats(self):
         """Log the counters."""
         stats = self.stats()
-        dropped = sum(sum(s['dropped'].values()) for s in stats['sensors'].values())
+        dropped = sum(stats['dropped'].values())
         per = 1e3 * stats['busy_s'] / max(stats['fused'], 1)
         self.get_logger().info(f'fused {stats["fused"]} readings ({per:.3f} ms each), '
                                f'dropped {dropped}: {stats["sensors"]}')
 
 
+def _finish(node, executor):
+    """Publish the final map (and save it if asked), then let it reach subscribers."""
+    node.publish_map()
+    if node.save_on_shutdown:
+        node.on_save_map(None, Trigger.Response())
+    node.log_stats()
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+
+
 def main(args=None):
     """Run ism_mapper until SIGINT or SIGTERM; exit 1 on a bad parameter."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-
-    def request_stop(signum, frame):
-        stop.append(signum)
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    try:
-        node = IsmMapper()
-    except ParameterError as exc:
-        rclpy.logging.get_logger('ism_mapper').fatal(str(exc))
-        rclpy.try_shutdown()
-        return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not stop:
-            executor.spin_once(timeout_sec=0.1)
-        node.publish_map()
-        if node.save_on_shutdown:
-            node.on_save_map(None, Trigger.Response())
-        node.log_stats()
-        # Give the final map a moment to reach subscribers before the node goes away.
-        end = time.monotonic() + 0.3
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(IsmMapper, 'ism_mapper', args, finish=_finish)
 
 
 if __name__ == '__main__':

@@ -2,7 +2,6 @@
 
 import math
 import os
-import signal
 import sys
 
 from ament_index_python.packages import get_package_share_directory
@@ -13,14 +12,12 @@ from occgrid_ism.grid import GridSpec
 from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
 from occgrid_ism.nodes.ism_mapper import MAP_QOS
 from occgrid_ism.nodes.parameters import declare, ParameterError
+from occgrid_ism.nodes.spin import run_node
 from occgrid_ism.scene import load_scene, SceneError
 from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
 from occgrid_ism.simulator import sample_reading
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Range
 from std_msgs.msg import UInt64
 
@@ -162,28 +159,8 @@ class ScanSimulator(Node):
 
 def main(args=None):
     """Run scan_simulator; exit 0 after a sweep (exit_after_sweep) or on SIGINT/SIGTERM."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
-    try:
-        node = ScanSimulator()
-    except ParameterError as exc:
-        rclpy.logging.get_logger('scan_simulator').fatal(str(exc))
-        rclpy.try_shutdown()
-        return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not stop and not (node.done and node.exit_after_sweep):
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(ScanSimulator, 'scan_simulator', args,
+                    done=lambda node: node.done and node.exit_after_sweep)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,44 @@
+"""How the package's long-running nodes run: until SIGINT/SIGTERM, exit 1 on a bad parameter."""
+
+import signal
+
+from occgrid_ism.nodes.parameters import ParameterError
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+__all__ = ['run_node']
+
+
+def run_node(make_node, name, args=None, done=None, finish=None):
+    """
+    Create a node and spin it until SIGINT, SIGTERM or ``done(node)``; return the exit code.
+
+    rclpy's own signal handlers are off, so that a signal only asks the loop to stop and
+    ``finish(node, executor)`` still runs with the node alive (a last publication, a save).
+    A :class:`ParameterError` at construction is logged as fatal and gives exit code 1.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    try:
+        node = make_node()
+    except ParameterError as exc:
+        rclpy.logging.get_logger(name).fatal(str(exc))
+        rclpy.try_shutdown()
+        return 1
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not stop and not (done is not None and done(node)):
+            executor.spin_once(timeout_sec=0.1)
+        if finish is not None:
+            finish(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
