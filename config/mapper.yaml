@@ -15,6 +15,7 @@ ism_mapper:
     ring_width: 0.0           # 0 = resolution
     position_quantum: 0.5     # footprints for the sensor position snapped to half cells
     publish_rate: 2.0
+    queue_depth: 100          # readings held per topic while the mapper is busy
     map_path: out/map
     sensors:
       names: [scanner]

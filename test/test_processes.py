@@ -45,3 +45,34 @@ def test_sigint_exits_0(name, args):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_bringup_monitor_reports_lost_readings_instead_of_waiting(tmp_path):
+    """The sweep is over, the mapper's count stays short of it: exit 2 soon, saying so."""
+    from ros_helpers import ros_context
+    from std_msgs.msg import UInt64
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+    with ros_context() as (context, executor):
+        import rclpy
+        node = rclpy.create_node('fake_scanner_and_mapper', context=context)
+        node.create_publisher(UInt64, 'scan_simulator/sweep_done', latched).publish(
+            UInt64(data=32))
+        node.create_publisher(UInt64, 'ism_mapper/readings_received', latched).publish(
+            UInt64(data=31))
+        start = time.monotonic()
+        proc = subprocess.Popen([_exe('bringup_monitor'), '--ros-args', '-p',
+                                 f'out_dir:={tmp_path}', '-p', 'stall_timeout:=2.0'],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            while proc.poll() is None and time.monotonic() - start < 60:
+                executor.spin_once(timeout_sec=0.1)
+            output = proc.stdout.read()
+            assert proc.returncode == 2, output
+            assert 'received 31 of the 32 readings' in output
+            assert time.monotonic() - start < 30, 'it should not wait for the 120 s timeout'
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        node.destroy_node()

@@ -31,6 +31,8 @@ class BringupMonitor(Node):
         super().__init__('bringup_monitor', **kwargs)
         self.scene_file = self.declare_parameter('scene_file', '').value or default_scene_file()
         self.timeout = self.declare_parameter('timeout', 120.0).value
+        # Seconds without a new reading at the mapper, after the sweep, before giving up.
+        self.stall_timeout = self.declare_parameter('stall_timeout', 10.0).value
         self.out_dir = self.declare_parameter('out_dir', 'out').value
         self.sent = None
         self.received = 0
@@ -79,6 +81,7 @@ def main(args=None):
     start = time.monotonic()
     last = 0.0
     try:
+        progress = (0, time.monotonic())          # mapper's count, and when it last moved
         while not stop and time.monotonic() - start < node.timeout:
             rclpy.spin_once(node, timeout_sec=0.05)
             if time.monotonic() - last > 0.5:
@@ -87,12 +90,21 @@ def main(args=None):
             if node.sent is not None and node.received >= node.sent and node.map is not None \
                     and node.map_received >= node.sent:
                 break
+            if node.received != progress[0]:
+                progress = (node.received, time.monotonic())
+            elif node.sent is not None and time.monotonic() - progress[1] > node.stall_timeout:
+                break                                # the sweep is over, the count stopped
         _report(node, start)
         sys.stderr.write('\n')
         if stop:
             return 130
         if node.sent is None or node.received < node.sent:
-            node.get_logger().error('timed out before the mapper received every reading')
+            if node.sent is not None:
+                node.get_logger().error(
+                    f'the mapper received {node.received} of the {node.sent} readings sent and '
+                    f'nothing more for {node.stall_timeout:.0f} s: readings were lost on the way')
+            else:
+                node.get_logger().error('timed out before the scanner finished its sweep')
             return 2
         if not node.save_client.wait_for_service(timeout_sec=10.0):
             node.get_logger().error('ism_mapper/save_map is not available')

@@ -112,7 +112,7 @@ class IsmMapper(Node):
         for sensor in self.sensors:
             self.create_subscription(Range, sensor.topic,
                                      lambda msg, s=sensor: self.on_range(s, msg),
-                                     qos_profile_sensor_data)
+                                     self._input_qos())
         self.create_service(Trigger, '~/save_map', self.on_save_map)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.create_timer(1.0 / self.publish_rate, self.publish_if_changed)
@@ -167,6 +167,8 @@ class IsmMapper(Node):
                                   'footprint geometry (0 = exact, slower for moving sensors)',
                                   0.0, 1.0)
         self.publish_rate = d('publish_rate', 2.0, 'Map publications per second', 0.01, 100.0)
+        self.queue_depth = d('queue_depth', 100, 'Readings and poses each input topic holds '
+                             'while the mapper is busy (sensor-data QoS otherwise)', 1, 100_000)
         self.stats_period = d('stats_period', 10.0, 'Seconds between counter logs', 0.1, 3600.0)
         self.diagnostics_period = d('diagnostics_period', 1.0,
                                     'Seconds between diagnostics (counters, latency)', 0.1, 3600.0)
@@ -270,8 +272,19 @@ class IsmMapper(Node):
             self._pose_sources[topic] = source
             self.create_subscription(PoseStamped, topic,
                                      lambda msg, t=topic: self.on_pose(t, msg),
-                                     qos_profile_sensor_data)
+                                     self._input_qos())
         return source
+
+    def _input_qos(self):
+        """
+        Sensor-data QoS (best effort, volatile) with a deeper queue.
+
+        rclpy's depth of 5 loses readings whenever one callback runs long, such as the first
+        reading of a sensor range building its FootprintDisc.
+        """
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth,
+                          reliability=qos_profile_sensor_data.reliability,
+                          durability=qos_profile_sensor_data.durability)
 
     def on_pose(self, topic, msg):
         """Store a pose, then fuse readings that were waiting for it."""
