@@ -18,6 +18,9 @@ def ros_context():
     try:
         yield context, executor
     finally:
+        # Destroy the nodes, so that none of their latched topics outlives the test in DDS.
+        for node in executor.get_nodes():
+            node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
 

@@ -56,14 +56,17 @@ def test_bringup_monitor_reports_lost_readings_instead_of_waiting(tmp_path):
                          reliability=ReliabilityPolicy.RELIABLE)
     with ros_context() as (context, executor):
         import rclpy
-        node = rclpy.create_node('fake_scanner_and_mapper', context=context)
+        # A namespace of its own: no other test's latched counters can reach the monitor.
+        node = rclpy.create_node('fake_scanner_and_mapper', namespace='lost_readings_test',
+                                 context=context)
         node.create_publisher(UInt64, 'scan_simulator/sweep_done', latched).publish(
             UInt64(data=32))
         node.create_publisher(UInt64, 'ism_mapper/readings_received', latched).publish(
             UInt64(data=31))
         start = time.monotonic()
-        proc = subprocess.Popen([_exe('bringup_monitor'), '--ros-args', '-p',
-                                 f'out_dir:={tmp_path}', '-p', 'stall_timeout:=2.0'],
+        proc = subprocess.Popen([_exe('bringup_monitor'), '--ros-args', '-r',
+                                 '__ns:=/lost_readings_test', '-p', f'out_dir:={tmp_path}',
+                                 '-p', 'stall_timeout:=2.0'],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
             while proc.poll() is None and time.monotonic() - start < 60:
