@@ -237,9 +237,10 @@ class FootprintDisc:
     A footprint depends on where the sensor sits inside its cell and on its yaw, not on which
     cell it is in: moving the sensor by whole cells moves every cell of its footprint by as
     much. The disc holds the cells within ``[r_min, r_max]`` of a sensor in cell ``(0, 0)`` at
-    ``offset``, sorted by ring, then by bearing from the x axis, with the angular extent of each
-    cell. A yaw's footprint is then one contiguous run of every ring (two where the FOV crosses
-    the -x axis), found by binary search: no trigonometry per reading.
+    ``offset``, sorted by ring, then by bearing ``theta`` from the x axis (in ``(-pi, pi]``),
+    with the angular extent of each cell. A yaw's footprint is then one arc of every ring: no
+    trigonometry per reading. Where an arc starts and ends, and where its sector edges fall,
+    comes from a lookup table of each ring's bearings, so that a reading costs no binary search.
 
     Parameters
     ----------
@@ -254,9 +255,13 @@ class FootprintDisc:
 
     """
 
+    #: Bins of a ring's bearing lookup table per cell of the ring. A bin holds at most
+    #: ``max_per_bin`` cells, the steps a lookup takes after its table entry.
+    BINS_PER_CELL = 2
+
     @staticmethod
     def cells_for(resolution, r_max):
-        """Estimate how many cells a disc of radius ``r_max`` holds (about 44 bytes each)."""
+        """Estimate how many cells a disc of radius ``r_max`` holds (about 60 bytes each)."""
         return int(math.pi * (r_max / resolution + 1.0) ** 2)
 
     def __init__(self, resolution, offset, r_min, r_max, ring_width=None):
@@ -269,85 +274,130 @@ class FootprintDisc:
         r = np.sqrt(vx * vx + vy * vy)
         sel_y, sel_x = np.nonzero((r >= r_min) & (r <= r_max))
         vx, vy = vx[0, sel_x], vy[sel_y, 0]
-        self.n_rings = int(math.floor(r_max / ring_width)) + 1
-        self.ring_range = (np.arange(self.n_rings) + 0.5) * ring_width
-        ring = np.minimum((r[sel_y, sel_x] / ring_width).astype(np.int64), self.n_rings - 1)
-        theta = np.arctan2(vy, vx)
+        self.n_rings = n_rings = int(math.floor(r_max / ring_width)) + 1
+        self.ring_range = (np.arange(n_rings) + 0.5) * ring_width
+        ring = np.minimum((r[sel_y, sel_x] / ring_width).astype(np.int64), n_rings - 1)
+        theta = np.arctan2(vy, vx)            # in (-pi, pi]: vy is never -0.0
         order = np.lexsort((theta, ring))
-        self.ring = ring[order].astype(np.int32)
-        self.theta = theta[order]
+        n = order.size
         self.dx = steps[sel_x][order].astype(np.int32)
         self.dy = steps[sel_y][order].astype(np.int32)
-        vx, vy = vx[order], vy[order]
+        vx, vy, theta, ring = vx[order], vy[order], theta[order], ring[order]
         # Angular extent of each cell around its centre bearing: its corners' bearings.
-        ext_lo = np.full(order.size, np.inf)
-        ext_hi = np.full(order.size, -np.inf)
+        ext_lo = np.full(n, np.inf)
+        ext_hi = np.full(n, -np.inf)
         for sx in (-0.5, 0.5):
             for sy in (-0.5, 0.5):
                 corner = np.arctan2(vy + sy * resolution, vx + sx * resolution)
-                rel = _wrap(corner - self.theta)
+                rel = _wrap(corner - theta)
                 np.minimum(ext_lo, rel, out=ext_lo)
                 np.maximum(ext_hi, rel, out=ext_hi)
-        self.ext_lo, self.ext_hi = ext_lo, ext_hi
-        self.ring_start = np.searchsorted(self.ring, np.arange(self.n_rings), 'left')
-        self.ring_end = np.searchsorted(self.ring, np.arange(self.n_rings), 'right')
-        # One sorted key for all rings: ring index, then bearing (theta + pi lies in [0, 2 pi]).
-        self._key = self.ring * 8.0 + (self.theta + np.pi)
+        # One spare element each, so that the index of the cell before a ring's first (-1) or
+        # after the disc's last (n) can be gathered; what it holds is never used.
+        self.theta = np.append(theta, 0.0)
+        self.ext_lo, self.ext_hi = np.append(ext_lo, 0.0), np.append(ext_hi, 0.0)
+        rings = np.arange(n_rings)
+        self.ring_start = np.searchsorted(ring, rings, 'left')
+        self.ring_size = np.searchsorted(ring, rings, 'right') - self.ring_start
+        # Bearing lookup. Ring R has bins_R + 1 entries of lut from offset_R on, and a bearing
+        # x falls in entry floor((x + pi) * scale_R + offset_R): a monotonic function of x,
+        # computed alike for cells and queries, that stays within the ring's entries for x in
+        # (-pi, pi] and just above. lut[e] is the position of e's first cell in theta_pad: the
+        # rings' thetas, each ring followed by +inf. Counting the cells of R below a bearing x
+        # is then lut at x's entry plus at most max_per_bin steps, which stop at the +inf.
+        bins = np.maximum(np.ceil(self.ring_size * self.BINS_PER_CELL), 1).astype(np.int64)
+        self._scale = bins / (2.0 * np.pi)
+        self._lut_offset = (np.cumsum(bins + 1) - (bins + 1)).astype(float)
+        entry = ((theta + np.pi) * self._scale[ring] + self._lut_offset[ring]).astype(np.int64)
+        hist = np.bincount(entry, minlength=int((bins + 1).sum()))
+        self.max_per_bin = int(hist.max()) if n else 0
+        self._lut = (np.cumsum(hist) - hist + np.repeat(rings, bins + 1)).astype(np.int32)
+        self._theta_pad = np.full(n + n_rings, np.inf)
+        self._theta_pad[np.arange(n) + ring] = theta
+        self._pad_start = self.ring_start + rings
         self._flat = {}
         self.bounds = ((int(self.dx.min()), int(self.dx.max()), int(self.dy.min()),
-                        int(self.dy.max())) if order.size else (0, 0, 0, 0))
+                        int(self.dy.max())) if n else (0, 0, 0, 0))
 
-    def _runs(self, yaw, half, inner=None):
+    def __len__(self):
+        return int(self.dx.size)
+
+    def _count_below(self, x, inclusive_last):
         """
-        Return each run of cells within ``half`` of ``yaw``: start, end, bearing shift.
+        Count, for every ring and every bearing of ``x`` (in ``(-pi, pi]``), the ring's cells
+        with ``theta < x`` (``theta <= x`` for the last bearing when ``inclusive_last``).
 
-        A run is the part of a ring in the FOV: one per ring, two where the FOV crosses the -x
-        axis (``theta`` wraps there). With ``inner`` bearings (sorted), also the number of each
-        run's cells with a bearing below each, from the same binary search.
+        Returns an array of shape ``(n_rings, len(x))``.
         """
-        yaw = math.remainder(yaw, 2.0 * math.pi)
-        lo, hi = yaw - half, yaw + half
-        ring_key = np.arange(self.n_rings) * 8.0
-        two_pi = 2.0 * np.pi
-        # Key bounds [a, b] of each run's theta + pi, and its bearing shift.
-        if lo >= -np.pi and hi <= np.pi:
-            runs = ((lo + np.pi, hi + np.pi, -yaw),)
-        elif lo < -np.pi:                     # [lo + 2 pi, pi] then [-pi, hi]
-            runs = ((lo + 3.0 * np.pi, two_pi, -yaw - two_pi), (0.0, hi + np.pi, -yaw))
-        else:                                 # [lo, pi] then [-pi, hi - 2 pi]
-            runs = ((lo + np.pi, two_pi, -yaw), (0.0, hi - np.pi, -yaw + two_pi))
-        per_ring = len(runs)
-        n_inner = 0 if inner is None else inner.size
-        query = np.empty((self.n_rings, per_ring, n_inner + 2))
-        shift = np.empty(per_ring)
-        for j, (a, b, s) in enumerate(runs):
-            query[:, j, 0] = ring_key + a
-            # bearing < beta  <=>  theta + pi < beta - shift + pi
-            if n_inner:
-                query[:, j, 1:-1] = ring_key[:, None] + (inner + (np.pi - s))[None, :]
-            # The end is inclusive: the first key above the (rounded) bound.
-            query[:, j, -1] = np.nextafter(ring_key + b, np.inf)
-            shift[j] = s
-        found = np.searchsorted(self._key, query.reshape(-1), 'left').reshape(
-            self.n_rings * per_ring, n_inner + 2)
-        starts, ends = found[:, 0], found[:, -1]
-        shift = np.tile(shift, self.n_rings)
-        if inner is None:
-            return starts, ends, shift, per_ring
-        below = np.clip(found[:, 1:-1], starts[:, None], ends[:, None]) - starts[:, None]
-        return starts, ends, shift, per_ring, below
+        if inclusive_last:
+            x = x[:-1] + [math.nextafter(x[-1], math.inf)]
+        entry = np.array([v + math.pi for v in x])[None, :] * self._scale[:, None]
+        entry += self._lut_offset[:, None]
+        pos = self._lut[entry.astype(np.int64)]
+        x = np.array(x)
+        theta_pad = self._theta_pad
+        for _ in range(self.max_per_bin):
+            pos += theta_pad[pos] < x
+        pos -= self._pad_start[:, None]
+        return pos
 
-    def _indices(self, starts, ends):
-        """Disc indices of the runs, concatenated, and each run's first position in them."""
-        counts = np.maximum(ends - starts, 0)
-        first = np.cumsum(counts) - counts
-        idx = np.arange(int(counts.sum())) + np.repeat(starts - first, counts)
-        return idx, counts, first
+    def _arcs(self, yaw, half, sectors):
+        """
+        Return where the FOV's ``sectors + 1`` edges cut each ring.
+
+        Returns
+        -------
+        u : ndarray of int, shape (n_rings, sectors + 1)
+            Position of each edge in its ring, counted from the ring's first cell and unwrapped
+            past the ring's end (``theta`` wraps at the -x axis): the cells of sector ``m`` of
+            ring ``R`` are ``u[R, m] <= u < u[R, m + 1]``, modulo the ring's size.
+        wraps : bool
+            Whether any ``u`` is past its ring's end.
+        axis : float
+            The FOV axis in the disc's bearings: a cell's bearing in the sensor frame is its
+            ``theta - axis`` (plus 2 pi past the ring's end).
+
+        """
+        first = math.remainder(yaw - half, 2.0 * math.pi)
+        if first == -math.pi:
+            first = math.pi
+        step = 2.0 * half / sectors
+        edge = [first + j * step for j in range(sectors)] + [first + 2.0 * half]
+        wrapped = [e > math.pi for e in edge]
+        u = self._count_below([e - 2.0 * math.pi if w else e for e, w in zip(edge, wrapped)],
+                              inclusive_last=True)
+        if wrapped[-1]:
+            u += np.array(wrapped)[None, :] * self.ring_size[:, None]
+        return u, wrapped[-1], first + half
+
+    def _cells(self, u, wraps):
+        """
+        Disc indices of each ring's cells from ``u[:, 0]`` to ``u[:, -1]``, concatenated.
+
+        Returns the indices, the count per ring and, where the arcs wrap, whether each cell lies
+        past its ring's end (else ``None``).
+        """
+        size = u[:, -1] - u[:, 0]
+        first = np.add.accumulate(size) - size
+        idx = np.arange(int(first[-1] + size[-1]) if size.size else 0)
+        idx += np.repeat(self.ring_start + u[:, 0] - first, size)
+        if not wraps:
+            return idx, size, None
+        past = idx >= np.repeat(self.ring_start + self.ring_size, size)
+        idx -= np.repeat(self.ring_size, size) * past
+        return idx, size, past
+
+    def _at(self, u, wraps):
+        """Disc index of ring positions ``u`` (as :meth:`_arcs` gives them) and their 2 pi."""
+        if not wraps:
+            return self.ring_start[:, None] + u, 0.0
+        size = np.maximum(self.ring_size, 1)[:, None]
+        past = u >= size
+        return self.ring_start[:, None] + u - size * past, past * (2.0 * np.pi)
 
     def footprint_indices(self, yaw, half):
         """Disc indices of the cells of the footprint at ``yaw``, in footprint order."""
-        starts, ends, _, _ = self._runs(yaw, half)
-        return self._indices(starts, ends)[0]
+        return self._cells(*self._arcs(yaw, half, 1)[:2])[0]
 
     def flat_cells(self, idx, width):
         """Offsets ``dy * width + dx`` of disc cells ``idx`` from the sensor's cell."""
@@ -358,59 +408,35 @@ class FootprintDisc:
 
     def sector_groups(self, yaw, half, sectors, model):
         """
-        Return the footprint's cells and sector-rings (eq 30-32) without per-cell geometry.
+        Return the footprint's cells and its sector-rings (eq 30-32), without per-cell geometry.
 
         A sector-ring's chi-mass is that of the union of its cells' cross sections, which
         tile it: only the cross-section edges at the ends of each sector-ring are computed.
+        Within a ring, the edge between two sector-rings lies midway between their facing
+        cells; the ring's ends reach out to the angular extent of its end cells.
 
         Returns
         -------
         idx : ndarray of int
-            Disc indices of the footprint's cells, in footprint order.
-        group_ring, group_mass, group_count : ndarray
-            As :func:`occgrid_ism.ism.ism_groups` gives them, and the cells of each group (the
-            groups are runs of consecutive cells).
+            Disc indices of the footprint's cells, in footprint order (by ring, then sector).
+        count, mass : ndarray, shape (n_rings, sectors)
+            Cells and chi-mass ``d`` of each sector-ring ``w_m^R``, empty ones included.
 
         """
-        beta = -half + np.arange(1, sectors) * (2.0 * half / sectors)
-        starts, ends, shift, per_ring, below = self._runs(yaw, half, beta)
-        idx, counts, first = self._indices(starts, ends)
-        if idx.size == 0:
-            empty = np.empty(0, np.int64)
-            return idx, empty, np.empty(0), empty
-        # Footprint positions of every ring's sector edges: ring start, inner edges, ring end.
-        ring_first = first[::per_ring]
-        ring_size = counts.reshape(self.n_rings, per_ring).sum(axis=1)
-        edges = np.empty((self.n_rings, sectors + 1), np.int64)
-        edges[:, 0] = ring_first
-        edges[:, 1:-1] = ring_first[:, None] + below.reshape(self.n_rings, per_ring,
-                                                             sectors - 1).sum(axis=1)
-        edges[:, -1] = ring_first + ring_size
-        size = np.diff(edges, axis=1)
-        occupied = size > 0
-        group_ring = np.nonzero(occupied)[0]
-        group_count = size[occupied]
-        lo_pos = edges[:, :-1][occupied]
-        hi_pos = lo_pos + group_count - 1
-        ring_lo = ring_first[group_ring]
-        ring_hi = ring_lo + ring_size[group_ring] - 1
-        run_end = first + counts
-
-        def bearing(pos):
-            if per_ring == 1:
-                return self.theta[idx[pos]] + shift[0]
-            return self.theta[idx[pos]] + shift[np.searchsorted(run_end, pos, 'right')]
-
-        b_lo, b_hi = bearing(lo_pos), bearing(hi_pos)
-        at_ring_start, at_ring_end = lo_pos == ring_lo, hi_pos == ring_hi
-        cs_lo = np.where(at_ring_start, b_lo + self.ext_lo[idx[lo_pos]],
-                         0.5 * (b_lo + bearing(np.maximum(lo_pos - 1, 0))))
-        cs_hi = np.where(at_ring_end, b_hi + self.ext_hi[idx[hi_pos]],
-                         0.5 * (b_hi + bearing(np.minimum(hi_pos + 1, idx.size - 1))))
-        cs_lo = np.clip(cs_lo, -half, half)
-        cs_hi = np.maximum(np.clip(cs_hi, -half, half), cs_lo)
-        group_mass = np.maximum(model.chi_cdf(cs_hi) - model.chi_cdf(cs_lo), 0.0)
-        return idx, group_ring, group_mass, group_count
+        u, wraps, axis = self._arcs(yaw, half, sectors)
+        idx = self._cells(u, wraps)[0]
+        after, turn = self._at(u, wraps)
+        before, turn_before = self._at(u - 1, wraps) if wraps else (after - 1, 0.0)
+        theta_after = self.theta[after] + turn
+        theta_before = self.theta[before] + turn_before
+        edge = np.where(u == u[:, :1], theta_after + self.ext_lo[after],
+                        np.where(u == u[:, -1:], theta_before + self.ext_hi[before],
+                                 0.5 * (theta_after + theta_before)))
+        edge -= axis
+        cdf = model.chi_cdf(edge)
+        mass = cdf[:, 1:] - cdf[:, :-1]
+        np.maximum(mass, 0.0, out=mass)
+        return idx, u[:, 1:] - u[:, :-1], mass
 
     def footprint(self, yaw, half, width):
         """
@@ -424,14 +450,16 @@ class FootprintDisc:
             Cell offsets of each cell of the footprint.
 
         """
-        starts, ends, shift, _ = self._runs(yaw, half)
-        idx, counts, _ = self._indices(starts, ends)
-        ring = self.ring[idx]
-        bearing = self.theta[idx] + np.repeat(shift, counts)
+        u, wraps, axis = self._arcs(yaw, half, 1)
+        idx, size, past = self._cells(u, wraps)
         if idx.size == 0:
             empty = np.empty(0, np.int64)
             return Footprint(empty, empty, np.empty(0), np.empty(0), np.empty(0),
                              self.ring_range), empty, empty
+        ring = np.repeat(np.arange(self.n_rings), size)
+        bearing = self.theta[idx] - axis
+        if past is not None:
+            bearing += past * (2.0 * np.pi)
         cs_lo, cs_hi = _cross_sections(ring, bearing, half, lambda first: self.ext_lo[idx[first]],
                                        lambda last: self.ext_hi[idx[last]])
         fp = Footprint(self.flat_cells(idx, width), ring, bearing, cs_lo, cs_hi, self.ring_range)

@@ -139,7 +139,6 @@ class IsmPlan:
         elif group_count is None:
             group_count = np.bincount(group_of_cell, minlength=group_ring.size)
         n_rings = int(ring_range.size)
-        self._log_miss_density = model.log_miss_density
         self.n_cells = int(group_count.sum())
         self.uniform = uniform = prior.ndim == 0
         if not uniform and group_of_cell is None:
@@ -156,12 +155,7 @@ class IsmPlan:
         log_p1 = np.concatenate(([0.0], np.cumsum(log_e_r)))
         self.log_p1_end = float(log_p1[-1])
         log_p1 = log_p1[:-1]
-        # Ring terms of eq 7 with P1 folded in: log(P1_R / sigma_R / sqrt(2 pi)) and 1 / sigma_R.
-        sigma = model.sigma(ring_range)
-        self.ring_range = ring_range
-        self.inv_sigma = 1.0 / sigma
-        self.log_norm = log_p1 - np.log(sigma) - 0.5 * math.log(2.0 * math.pi)
-        self.p1 = np.exp(log_p1)
+        self._set_ring_terms(model, ring_range, log_p1)
         # S_R's weights: something in the ring that is missed, and the detection mass.
         self.p1_w_miss = self.p1 * np.clip(-np.expm1(log_e_r) - d_r, 0.0, None)
         self.w_hit = d_r
@@ -199,15 +193,70 @@ class IsmPlan:
         self.min_log_e = float(log_e_item.min()) if log_e_item.size else 0.0
         self.inv_e = np.exp(self.min_log_e - log_e_item)
         self.n_items = int(item_ring.size)
-        self.n_rings = n_rings
         self._coef = np.empty((3 if uniform else 4, n_rings))
+
+    @classmethod
+    def sector_rings(cls, model, ring_range, count, mass, prior, cell_item=None):
+        """
+        Prepare the sectoral ISM (eq 34-36) of a uniform prior from a table of sector-rings.
+
+        ``count`` and ``mass`` have shape ``(n_rings, B)``: the cells and the chi-mass ``d`` of
+        each sector-ring ``w_m^R``, empty ones included (they hold no cell and change nothing).
+        The cells are those of the sector-rings in table order (by ring, then sector), unless
+        ``cell_item`` gives each cell's flat table index. With ``q = log(1 - P)`` for the prior
+        ``P``, a sector-ring of ``n`` cells is empty with probability ``E = exp(n q)``, and
+        ``E / (1 - P)`` once one of its cells is forced empty: that makes the plan the general
+        one's, by whole-table operations instead of per-group bookkeeping.
+        """
+        plan = cls.__new__(cls)
+        p = float(prior)
+        q = math.log1p(-p)
+        n_rings = int(ring_range.size)
+        d_g = mass
+        o_g = -np.expm1(count * q)
+        e_g = 1.0 - o_g
+        across = np.ones(count.shape[1])       # sums across a ring's sectors, as products
+        ring_count = count @ across
+        log_e_r = ring_count * q
+        d_r = (d_g * o_g) @ across
+        # P1_R (eq 21, 33): every ring before R empty.
+        log_p1 = (np.add.accumulate(ring_count) - ring_count) * q
+        plan.log_p1_end = float(log_p1[-1] + log_e_r[-1]) if n_rings else 0.0
+        plan._set_ring_terms(model, ring_range, log_p1)
+        plan.p1_w_miss = plan.p1 * np.maximum(-np.expm1(log_e_r) - d_r, 0.0)
+        plan.w_hit = d_r
+        de = d_g * e_g
+        plan.h = de + d_r[:, None]
+        plan.m = np.maximum(d_r[:, None] - de * (p / (1.0 - p)), 0.0)
+        plan.miss_keep = -np.expm1(log_e_r - q)
+        plan.min_log_e = q
+        plan.uniform = True
+        plan.ring_items = None                # one item per table entry: broadcast, not repeat
+        plan.n_items = int(count.size)
+        plan.n_cells = int(ring_count.sum())
+        if cell_item is None:
+            plan.cell_run, plan.cell_item = count.reshape(-1), None
+        else:
+            plan.cell_run, plan.cell_item = None, cell_item
+        plan._coef = np.empty((3, n_rings))
+        return plan
+
+    def _set_ring_terms(self, model, ring_range, log_p1):
+        """Keep eq 7's ring terms with P1 folded in: log(P1_R / sigma_R / sqrt(2 pi)), 1 / sigma_R."""
+        sigma = model.sigma(ring_range)
+        self._log_miss_density = model.log_miss_density
+        self.ring_range = ring_range
+        self.n_rings = int(ring_range.size)
+        self.inv_sigma = 1.0 / sigma
+        self.log_norm = log_p1 - np.log(sigma) - 0.5 * math.log(2.0 * math.pi)
+        self.p1 = np.exp(log_p1)
 
     def _ring_terms(self, z):
         """``C, B, A, Q / min E`` per ring on one common scale, or ``None`` if z is impossible."""
         u = (z - self.ring_range) * self.inv_sigma
         u *= u
         log_a = self.log_norm - 0.5 * u
-        lb = float(self._log_miss_density(z))
+        lb = self._log_miss_density(z)
         # log_p1 is 0 at the first ring, so lb is the largest miss term.
         top = max(float(log_a.max()), lb)
         if not math.isfinite(top):
@@ -221,12 +270,12 @@ class IsmPlan:
         n = self.n_rings
         c = np.empty(n)
         c[0] = 0.0
-        np.cumsum(s[:-1], out=c[1:])
+        np.add.accumulate(s[:-1], out=c[1:])
         # Sum over the rings after R plus "nothing in the FOV", accumulated from the far end so
         # that a small tail is never the difference of two large sums.
         tail = np.empty(n)
         tail[0] = beta * math.exp(self.log_p1_end)
-        np.cumsum(s[:0:-1], out=tail[1:])
+        np.add.accumulate(s[:0:-1], out=tail[1:])
         tail[1:] += tail[0]
         q = tail[::-1]
         q *= math.exp(-self.min_log_e)
@@ -246,7 +295,8 @@ class IsmPlan:
             np.multiply(b, self.miss_keep, out=coef[2])
             coef[2] += c
             coef[2] += q
-            k = np.repeat(coef, self.ring_items, axis=1)
+            k = (coef[:, :, None] if self.ring_items is None else
+                 np.repeat(coef, self.ring_items, axis=1))
             x = k[1] * self.h
             x += k[0]
             y = k[1] * self.m
@@ -263,7 +313,7 @@ class IsmPlan:
 
     def cell_llr(self, z, dtype=np.float64):
         """Return the log-likelihood ratio of each cell for reading ``z`` (eq 2), in ``dtype``."""
-        llr = self.item_llr(z).astype(dtype, copy=False)
+        llr = self.item_llr(z).astype(dtype, copy=False).reshape(-1)
         if self.cell_run is not None:
             return np.repeat(llr, self.cell_run)
         if self.cell_item is not None:

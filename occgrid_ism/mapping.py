@@ -156,8 +156,7 @@ class OccupancyMapper:
         width, height = self.spec.width, self.spec.height
         if self.ism == 'sectoral':
             # Sector-rings straight from the disc: no per-cell geometry (FootprintDisc).
-            idx, group_ring, group_mass, count = disc.sector_groups(yaw, half, self.sectors,
-                                                                    model)
+            idx, count, mass = disc.sector_groups(yaw, half, self.sectors, model)
             relative = disc.flat_cells(idx, width)
             fp = None
         else:
@@ -176,8 +175,7 @@ class OccupancyMapper:
         if cells.size == 0:
             plan = None
         elif self.ism == 'sectoral':
-            plan = IsmPlan(model, disc.ring_range, group_ring, group_mass,
-                           np.asarray(self.prior), group_count=count)
+            plan = IsmPlan.sector_rings(model, disc.ring_range, count, mass, self.prior)
         else:
             plan = self._plan(model, fp)
         return _View(cells, on_grid, plan,

@@ -114,8 +114,8 @@ class SensorModel:
         Its difference over an interval is the interval's chi-mass.
         """
         half = self.fov / 2.0
-        angle = np.clip(np.asarray(angle, dtype=float), -half, half)
-        return ndtr(angle / self.sigma_star)
+        angle = np.maximum(np.minimum(np.asarray(angle, dtype=float), half), -half)
+        return ndtr(angle * (1.0 / self.sigma_star))
 
     def log_detection_density(self, z, r):
         """``log N(z; r, sigma(r))``: the detection term of eq 7 without its ``PD`` weight."""
@@ -124,8 +124,9 @@ class SensorModel:
         return -0.5 * ((z - r) / s) ** 2 - np.log(s) - _LOG_SQRT_2PI
 
     def log_miss_density(self, z):
-        """``log N(z; z_max, sigma_hat)``: the missed-detection term of eq 7."""
-        z = np.asarray(z, dtype=float)
+        """``log N(z; z_max, sigma_hat)``: the missed-detection term of eq 7 (a float for a float)."""
+        if not isinstance(z, float):
+            z = np.asarray(z, dtype=float)
         return -0.5 * ((z - self.z_max) / self.sigma_miss) ** 2 - math.log(self.sigma_miss) \
             - _LOG_SQRT_2PI
 

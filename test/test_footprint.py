@@ -98,7 +98,11 @@ def test_disc_sector_rings_equal_those_of_its_footprint(seed):
     yaw = rng.choice([rng.uniform(-7, 7), math.pi - 0.01, -math.pi + 0.01, math.pi])
     sectors = int(rng.integers(1, 17))
     fp, dx, dy = disc.footprint(yaw, fov / 2, 500)
-    idx, group_ring, group_mass, group_count = disc.sector_groups(yaw, fov / 2, sectors, model)
+    idx, count, mass = disc.sector_groups(yaw, fov / 2, sectors, model)
+    assert count.shape == mass.shape == (disc.n_rings, sectors)
+    # Empty sector-rings are in the disc's table too: the groups are the others.
+    group_ring = np.nonzero(count)[0]
+    group_count, group_mass = count[count > 0], mass[count > 0]
     want_cell, want_ring, want_mass = ism_groups(fp, model, sectors)
     np.testing.assert_array_equal(disc.flat_cells(idx, 500), fp.cells)
     np.testing.assert_array_equal(np.repeat(np.arange(group_ring.size), group_count), want_cell)
