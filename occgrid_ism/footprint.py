@@ -22,7 +22,7 @@ def _wrap(angle):
 
 class Footprint:
     """
-    The cells of one reading, sorted by ring then bearing.
+    The cells of one reading, sorted by ring (and, as built here, by bearing within a ring).
 
     Parameters
     ----------
@@ -55,6 +55,8 @@ class Footprint:
         if n[0] and (self.ring.min() < 0 or self.ring.max() >= self.ring_range.size):
             raise ValueError(f'ring indices must lie in [0, {self.ring_range.size}) '
                              f'(the length of ring_range)')
+        if n[0] > 1 and np.any(self.ring[1:] < self.ring[:-1]):
+            raise ValueError('cells must be sorted by ring (the ISM walks the rings outwards)')
         self._cache = {}
 
     def __len__(self):

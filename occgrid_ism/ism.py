@@ -339,13 +339,30 @@ def prepare_ism(model, footprint, prior, sectors=None):
     key = ('plan', model.key(), sectors, float(prior)) if prior.ndim == 0 else None
     cache = footprint._cache
     if key not in cache:
-        group_of_cell, group_ring, group_mass = ism_groups(footprint, model, sectors)
-        plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
-                       group_of_cell=None if sectors is None else group_of_cell)
+        if sectors is not None and key is not None:
+            plan = _sector_ring_plan(model, footprint, float(prior), sectors)
+        else:
+            group_of_cell, group_ring, group_mass = ism_groups(footprint, model, sectors)
+            plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
+                           group_of_cell=None if sectors is None else group_of_cell)
         if key is None:
             return plan
         cache[key] = plan
     return cache[key]
+
+
+def _sector_ring_plan(model, footprint, prior, sectors):
+    """Plan of the sectoral ISM of a uniform prior, from the footprint's table of sector-rings."""
+    shape = (footprint.n_rings, sectors)
+    entry = footprint.ring * sectors + footprint.sector(model.fov, sectors)
+    count = np.bincount(entry, minlength=shape[0] * shape[1]).reshape(shape)
+    mass = np.bincount(entry, footprint.detection_mass(model),
+                       minlength=shape[0] * shape[1]).reshape(shape)
+    # Footprints sorted by ring then bearing (as from_grid builds them) list their cells in
+    # table order; others reach their entry by a gather.
+    ordered = entry.size < 2 or bool(np.all(entry[1:] >= entry[:-1]))
+    return IsmPlan.sector_rings(model, footprint.ring_range, count, mass, prior,
+                                cell_item=None if ordered else entry)
 
 
 def _linear_ism(model, footprint, z, prior, sectors):

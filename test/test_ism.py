@@ -23,6 +23,27 @@ def test_linear_time_isms_equal_brute_force(seed):
         np.testing.assert_allclose(got, reference, rtol=0, atol=1e-9, err_msg=f'B={sectors}')
 
 
+@pytest.mark.parametrize('seed', range(40))
+def test_cells_in_any_order_equal_brute_force(seed):
+    """Footprints built by hand, their cells not sorted by bearing, get the same evidence."""
+    model, fp, z, prior = random_problem(500 + seed)
+    order = np.lexsort((np.random.default_rng(seed).random(len(fp)), fp.ring))
+    shuffled = Footprint(fp.cells[order], fp.ring[order], fp.bearing[order], fp.cs_lo[order],
+                         fp.cs_hi[order], fp.ring_range)
+    prior = prior if np.ndim(prior) == 0 else prior[order]
+    for sectors in (None, 1, 3):
+        reference = posterior(brute_force_ism(model, shuffled, z, prior, sectors), prior)
+        got = (exact_ism(model, shuffled, z, prior) if sectors is None else
+               sectoral_ism(model, shuffled, z, prior, sectors))
+        np.testing.assert_allclose(posterior(got, prior), reference, rtol=0, atol=1e-9,
+                                   err_msg=f'B={sectors}')
+
+
+def test_footprint_out_of_ring_order_is_refused():
+    with pytest.raises(ValueError, match='sorted by ring'):
+        Footprint([0, 1], [1, 0], [0.0, 0.0], [-0.1, -0.1], [0.1, 0.1], [1.0, 2.0])
+
+
 @pytest.mark.parametrize('seed', range(30))
 def test_sectoral_with_one_cell_per_sector_ring_is_exact(seed):
     model, footprint, z, prior = random_problem(1000 + seed)
