@@ -8,7 +8,8 @@ one vectorised add over the same cells (``log_odds[cells] += llr``). Columns:
 
 - fixed: one sensor pose, footprint and prepared ISM reused;
 - straight: a robot driving straight at 0.5 m/s, readings at 100 Hz (5 mm apart), yaw with
-  0.05 degree of estimation noise: footprints come from the pose lattice;
+  0.05 degree of estimation noise: footprints come from the pose lattice (timed after 4 s of
+  the trajectory, which built the footprint discs; their build time is printed apart);
 - turning: the same robot on a 1 m circle (0.5 m/s, 0.5 rad/s): a new yaw every reading;
 - rebuilt: every reading's footprint computed exactly for its pose (pose quanta 0).
 """
@@ -18,23 +19,27 @@ import math
 import time
 
 import numpy as np
+from occgrid_ism.footprint import FootprintDisc
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.mapping import OccupancyMapper
 from occgrid_ism.sensor_model import SensorModel
 
 RATE_HZ = 100.0
 SPEED = 0.5
+#: Readings before a moving sensor is timed: 4 s of the trajectory.
+WARM_UP = 400
 
 
-def rate(fn, seconds):
-    """Measure calls per second of ``fn`` over about ``seconds``."""
-    fn(0)
-    n, start = 1, time.perf_counter()
+def rate(fn, seconds, warm_up=1):
+    """Measure calls per second of ``fn`` over about ``seconds``, after ``warm_up`` calls."""
+    for k in range(warm_up):
+        fn(k)
+    n, start = warm_up, time.perf_counter()
     while time.perf_counter() - start < seconds:
         for _ in range(20):
             fn(n)
             n += 1
-    return (n - 1) / (time.perf_counter() - start)
+    return (n - warm_up) / (time.perf_counter() - start)
 
 
 def trajectory(kind, k, rng_yaw):
@@ -85,10 +90,18 @@ def main():
             def fuse(k, mapper=mapper, where=where):
                 mapper.integrate(model, where(k), zs[k % 1024])
 
-            rates.append(rate(fuse, args.seconds / (1 if kind == 'fixed' else 2)))
+            # A moving sensor's first readings build its footprint discs (one per lattice
+            # point of the sensor's cell, timed apart below): the warm-up covers them.
+            rates.append(rate(fuse, args.seconds / (1 if kind == 'fixed' else 2),
+                              warm_up=1 if kind == 'fixed' else WARM_UP))
         name = 'exact' if ism == 'exact' else f'sectoral B={sectors}'
         print(f'{name:<16} {rates[0]:>10.0f} {floor_rate / rates[0]:>8.1f} {rates[1]:>9.0f} '
               f'{rates[2]:>8.0f} {rates[3]:>8.0f}', flush=True)
+    start = time.perf_counter()
+    disc = FootprintDisc(spec.resolution, (0.5, 0.5), model.r_min, model.r_max)
+    print(f'\none footprint disc ({len(disc)} cells, {model.r_max:g} m): built in '
+          f'{time.perf_counter() - start:.2f} s; a moving sensor needs up to 4 '
+          '(position_quantum 0.5)')
 
 
 if __name__ == '__main__':

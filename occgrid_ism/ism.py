@@ -226,12 +226,12 @@ class IsmPlan:
         plan.p1_w_miss = plan.p1 * np.maximum(-np.expm1(log_e_r) - d_r, 0.0)
         plan.w_hit = d_r
         de = d_g * e_g
-        plan.h = de + d_r[:, None]
-        plan.m = np.maximum(d_r[:, None] - de * (p / (1.0 - p)), 0.0)
+        plan.h = (de + d_r[:, None]).reshape(-1)
+        plan.m = np.maximum(d_r[:, None] - de * (p / (1.0 - p)), 0.0).reshape(-1)
         plan.miss_keep = -np.expm1(log_e_r - q)
         plan.min_log_e = q
         plan.uniform = True
-        plan.ring_items = None                # one item per table entry: broadcast, not repeat
+        plan.ring_items = count.shape[1]      # one item per table entry, B per ring
         plan.n_items = int(count.size)
         plan.n_cells = int(ring_count.sum())
         if cell_item is None:
@@ -295,8 +295,7 @@ class IsmPlan:
             np.multiply(b, self.miss_keep, out=coef[2])
             coef[2] += c
             coef[2] += q
-            k = (coef[:, :, None] if self.ring_items is None else
-                 np.repeat(coef, self.ring_items, axis=1))
+            k = np.repeat(coef, self.ring_items, axis=1)
             x = k[1] * self.h
             x += k[0]
             y = k[1] * self.m
@@ -313,7 +312,7 @@ class IsmPlan:
 
     def cell_llr(self, z, dtype=np.float64):
         """Return the log-likelihood ratio of each cell for reading ``z`` (eq 2), in ``dtype``."""
-        llr = self.item_llr(z).astype(dtype, copy=False).reshape(-1)
+        llr = self.item_llr(z).astype(dtype, copy=False)
         if self.cell_run is not None:
             return np.repeat(llr, self.cell_run)
         if self.cell_item is not None:
