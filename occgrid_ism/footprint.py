@@ -326,10 +326,11 @@ class FootprintDisc:
 
     def _count_below(self, x, inclusive_last):
         """
-        Count, for every ring and every bearing of ``x`` (in ``(-pi, pi]``), the ring's cells
-        with ``theta < x`` (``theta <= x`` for the last bearing when ``inclusive_last``).
+        Count the cells of every ring with a bearing below each of ``x``.
 
-        Returns an array of shape ``(n_rings, len(x))``.
+        ``x`` is a list of bearings in ``(-pi, pi]``; a cell is below ``x`` if its ``theta < x``
+        (``theta <= x`` for the last bearing when ``inclusive_last``). Returns an array of
+        shape ``(n_rings, len(x))``.
         """
         if inclusive_last:
             x = x[:-1] + [math.nextafter(x[-1], math.inf)]

@@ -242,7 +242,7 @@ class IsmPlan:
         return plan
 
     def _set_ring_terms(self, model, ring_range, log_p1):
-        """Keep eq 7's ring terms with P1 folded in: log(P1_R / sigma_R / sqrt(2 pi)), 1 / sigma_R."""
+        """Keep eq 7's ring terms, P1 folded in: log(P1_R / sigma_R / sqrt(2 pi)), 1 / sigma_R."""
         sigma = model.sigma(ring_range)
         self._log_miss_density = model.log_miss_density
         self.ring_range = ring_range

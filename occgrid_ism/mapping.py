@@ -3,7 +3,6 @@
 from collections import OrderedDict
 import math
 
-import numpy as np
 from occgrid_ism.footprint import Footprint, FootprintDisc
 from occgrid_ism.grid import LogOddsGrid
 from occgrid_ism.ism import IsmPlan, prepare_ism
@@ -16,7 +15,7 @@ DEFAULT_PRIOR = 0.001
 
 ISM_KINDS = ('sectoral', 'exact')
 
-#: Largest FootprintDisc built (about 44 bytes a cell, so some 90 MB): a sensor whose range
+#: Largest FootprintDisc built (about 48 bytes a cell, so some 100 MB): a sensor whose range
 #: needs more (30 m at 2 cm) gets every footprint computed from its exact pose instead.
 MAX_DISC_CELLS = 2_000_000
 
@@ -70,8 +69,9 @@ class OccupancyMapper:
         Footprints (with their prepared ISM) kept for reuse, and as many placed poses.
     position_quantum : float
         Lattice step of the sensor position, in cells, in ``[0, 1]``; 0: exact.
-    disc_cache_size : int
-        Footprint discs kept (one per lattice point in use and sensor range).
+    disc_cache_size : int, optional
+        Footprint discs kept: one per lattice point and sensor range. Defaults to every lattice
+        point (4 at ``position_quantum=0.5``) of four sensor ranges.
 
     Examples
     --------
@@ -86,7 +86,7 @@ class OccupancyMapper:
 
     def __init__(self, grid_spec, ism='sectoral', sectors=3, prior=DEFAULT_PRIOR,
                  clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
-                 position_quantum=0.5, disc_cache_size=4):
+                 position_quantum=0.5, disc_cache_size=None):
         if ism not in ISM_KINDS:
             raise ValueError(f'ism={ism!r} must be one of {ISM_KINDS}')
         if int(sectors) != sectors or not 1 <= int(sectors) <= 1024:
@@ -98,6 +98,9 @@ class OccupancyMapper:
         if not 0.0 <= float(position_quantum) <= 1.0:
             raise ValueError(f'position_quantum={position_quantum!r} must lie in [0, 1] cells '
                              '(0: exact poses)')
+        self.position_quantum = float(position_quantum)
+        if disc_cache_size is None:
+            disc_cache_size = 4 * len(self.lattice_offsets()) ** 2
         for name, value in (('cache_size', cache_size), ('disc_cache_size', disc_cache_size)):
             if int(value) != value or int(value) < 1:
                 raise ValueError(f'{name}={value!r} must be a positive integer')
@@ -107,7 +110,6 @@ class OccupancyMapper:
         self.sectors = int(sectors)
         self.prior = float(prior)
         self.ring_width = None if ring_width is None else float(ring_width)
-        self.position_quantum = float(position_quantum)
         self._cache_size = int(cache_size)
         self._disc_cache_size = int(disc_cache_size)
         self._views = OrderedDict()
@@ -182,6 +184,13 @@ class OccupancyMapper:
                      (lambda: fp) if fp is not None else
                      (lambda: disc.footprint(yaw, half, width)[0]))
 
+    def lattice_offsets(self):
+        """Sub-cell offsets a position can snap to along one axis (``[0.0]`` when exact)."""
+        q = self.position_quantum
+        if q == 0.0:
+            return [0.0]
+        return [k * q for k in range(int(math.ceil(1.0 / q - 1e-9)))]
+
     def _lattice_point(self, pose):
         """Return the sensor's cell ``(ix, iy)`` and its offset in it, snapped to the lattice."""
         cell, offset = [], []
@@ -245,6 +254,23 @@ class OccupancyMapper:
     def prepare(self, model, pose):
         """Compute and keep the footprint and ISM plan of ``model`` at ``pose`` now."""
         self._view(model, pose, keep=True)
+
+    def prepare_discs(self, model):
+        """
+        Build now the footprint discs a moving sensor of ``model`` will use.
+
+        Returns how many there are (0 when footprints are computed from exact poses). A disc of
+        a 10 m range at 2 cm takes about half a second: better at start-up than on a moving
+        sensor's first readings, while its input queues fill.
+        """
+        if (self.position_quantum == 0.0 or
+                FootprintDisc.cells_for(self.spec.resolution, model.r_max) > MAX_DISC_CELLS):
+            return 0
+        offsets = self.lattice_offsets()
+        for ox in offsets:
+            for oy in offsets:
+                self._disc((ox, oy), model)
+        return len(offsets) ** 2
 
     def cells_in_view(self, model, pose):
         """Flat indices of the cells a reading at ``pose`` would update."""

@@ -124,7 +124,7 @@ class SensorModel:
         return -0.5 * ((z - r) / s) ** 2 - np.log(s) - _LOG_SQRT_2PI
 
     def log_miss_density(self, z):
-        """``log N(z; z_max, sigma_hat)``: the missed-detection term of eq 7 (a float for a float)."""
+        """``log N(z; z_max, sigma_hat)``, the missed-detection term of eq 7 (float for float)."""
         if not isinstance(z, float):
             z = np.asarray(z, dtype=float)
         return -0.5 * ((z - self.z_max) / self.sigma_miss) ** 2 - math.log(self.sigma_miss) \

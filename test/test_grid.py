@@ -117,6 +117,31 @@ def test_footprint_of_a_pose_is_that_of_its_lattice_point(seed):
         np.testing.assert_allclose(ours.cs_hi, truth.cs_hi, atol=1e-9)
 
 
+@pytest.mark.parametrize('quantum, offsets', [(0.5, [0.0, 0.5]), (0.3, [0.0, 0.3, 0.6, 0.9]),
+                                              (1.0, [0.0]), (0.0, [0.0])])
+def test_prepared_discs_serve_every_pose_of_a_moving_sensor(monkeypatch, quantum, offsets):
+    from occgrid_ism import mapping
+    built = []
+
+    class CountedDisc(mapping.FootprintDisc):
+        def __init__(self, *args, **kwargs):
+            built.append(args[1])
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(mapping, 'FootprintDisc', CountedDisc)
+    spec = GridSpec(0.05, 200, 200, -5.0, -5.0)
+    model = SensorModel(math.radians(20), 0.9, 0.02, 0.01, 2.5, 0.05, 0.05, 2.0)
+    mapper = OccupancyMapper(spec, position_quantum=quantum)
+    assert mapper.lattice_offsets() == pytest.approx(offsets)
+    expected = 0 if quantum == 0.0 else len(offsets) ** 2
+    assert mapper.prepare_discs(model) == expected == len(built)
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        pose = (rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-4, 4))
+        assert mapper.integrate(model, pose, rng.uniform(0.1, 2.0)) > 0
+    assert len(built) == expected, 'a moving sensor built a disc after prepare_discs'
+
+
 def test_zero_quanta_compute_every_pose_exactly():
     spec = GridSpec(0.02, 300, 300, -3.0, -3.0)
     model = SensorModel(math.radians(15), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05, 2.5)

@@ -121,28 +121,36 @@ class IsmMapper(Node):
         self._latencies_ns = []
         self._map_publications = 0
         self.create_timer(self.diagnostics_period, self.publish_diagnostics)
-        self._prepare_static_footprints()
+        self._prepare_footprints()
         self.publish_map()
         self.get_logger().info(
             f'{len(self.sensors)} sensor(s), {self.spec.width}x{self.spec.height} cells at '
             f'{self.spec.resolution} m, ism={self.mapper.ism} sectors={self.mapper.sectors} '
             f'prior={self.mapper.prior}')
 
-    def _prepare_static_footprints(self):
-        """Build the footprints of fixed sensors now: their first readings then wait for none."""
-        start, count = time.perf_counter(), 0
+    def _prepare_footprints(self):
+        """
+        Build now what the sensors' first readings would wait for.
+
+        A fixed sensor gets its footprint, a moving one the footprint discs of its range, when
+        its preset gives FOV and range (else the Range messages complete the model).
+        """
+        start, fixed, ranges, discs = time.perf_counter(), 0, set(), 0
         for sensor in self.sensors:
             device = sensor.preset
-            fixed = (device.fov, device.min_range, device.max_range)
-            if sensor.pose_kind != 'static' or None in fixed:
-                continue                         # the Range messages complete the model
+            if None in (device.fov, device.min_range, device.max_range):
+                continue
             model = sensor.model(device.fov / device.segments, device.min_range,
                                  device.max_range)
-            self.mapper.prepare(model, sensor.pose_value)
-            count += 1
-        if count:
-            self.get_logger().info(f'prepared {count} fixed footprint(s) in '
-                                   f'{time.perf_counter() - start:.2f} s')
+            if sensor.pose_kind == 'static':
+                self.mapper.prepare(model, sensor.pose_value)
+                fixed += 1
+            elif (model.r_min, model.r_max) not in ranges:
+                ranges.add((model.r_min, model.r_max))
+                discs += self.mapper.prepare_discs(model)
+        if fixed or discs:
+            self.get_logger().info(f'prepared {fixed} fixed footprint(s) and {discs} footprint '
+                                   f'disc(s) in {time.perf_counter() - start:.2f} s')
 
     # -- parameters ---------------------------------------------------------------------------
 
