@@ -2,6 +2,7 @@
 The mapper under load over DDS: 16 Range topics (a LeddarTech M16) from a separate process.
 
 python3 bench/bench_dds.py [--seconds 30] [--rates 100,200,300,400] [--sweep-seconds 10]
+                          [--executor single_threaded|events]
 
 Needs the built package on the ament index (``source install/setup.bash``, or a sourced
 Jazzy and this package's install). DDS stays on this machine: the script sets
@@ -43,6 +44,7 @@ ism_mapper:
     ism: sectoral
     sectors: 3
     publish_rate: {PUBLISH_RATE}
+    executor: {{executor}}
     diagnostics_period: 1.0
     stats_period: 3600.0
     sensors:
@@ -185,13 +187,15 @@ def main():
     parser.add_argument('--rates', default='100,200,300,400',
                         help='per-topic rates of the sweep, Hz (the first runs --seconds)')
     parser.add_argument('--sweep-seconds', type=float, default=10.0)
+    parser.add_argument('--executor', default='single_threaded',
+                        help="the mapper's executor parameter: single_threaded or events")
     args = parser.parse_args()
     import rclpy
     from ament_index_python.packages import get_package_prefix
 
     exe = os.path.join(get_package_prefix('occgrid_ism'), 'lib', 'occgrid_ism', 'ism_mapper')
     with tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False) as f:
-        f.write(MAPPER_PARAMS)
+        f.write(MAPPER_PARAMS.format(executor=args.executor))
         params = f.name
     mapper = subprocess.Popen([exe, '--ros-args', '--params-file', params, '--log-level',
                                'warn'])
@@ -204,7 +208,8 @@ def main():
         if observer.latest() is None:
             raise SystemExit('ism_mapper published no diagnostics within 30 s')
         print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {os.cpu_count()} CPUs; mapper: '
-              f'{SEGMENTS} segments x 2.8 deg, {MAX_RANGE:.0f} m, 2 cm cells, sectoral B=3')
+              f'{SEGMENTS} segments x 2.8 deg, {MAX_RANGE:.0f} m, 2 cm cells, sectoral B=3, '
+              f'{args.executor} executor')
         header = (f'{"Hz/topic":>8} {"r/s":>6} {"s":>5} {"sent":>7} {"fused":>7} {"lost%":>6} '
                   f'{"lat mean":>8} {"p99 med":>7} {"p99 max":>7} {"CPU%":>5} {"ms/r":>5} '
                   f'{"maps/s":>6}')

@@ -15,7 +15,7 @@ from occgrid_ism.mapping import DEFAULT_PRIOR, ISM_KINDS, OccupancyMapper
 from occgrid_ism.nodes.conversions import (classify_range, DROP_REASONS, occupancy_grid_msg,
                                            pose_xyyaw, stamp_ns)
 from occgrid_ism.nodes.parameters import declare, ParameterError
-from occgrid_ism.nodes.spin import run_node
+from occgrid_ism.nodes.spin import EXECUTORS, run_node
 from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -186,12 +186,18 @@ class IsmMapper(Node):
                                   'PoseStamped of the robot, for sensors given a mount')
         self.map_path = d('map_path', 'map', 'Path, without extension, of ~/save_map files')
         self.save_on_shutdown = d('save_on_shutdown', False, 'Save the map when stopped')
+        self.executor_kind = d('executor', 'single_threaded',
+                               f'Executor the node runs on, one of {EXECUTORS}; events (rclpy '
+                               'EventsExecutor, experimental in Jazzy) costs less per message')
         self.sensor_names = d('sensors.names', Parameter.Type.STRING_ARRAY,
                               'Names of the sensors; each has sensors.<name>.* parameters')
 
     def _configure(self):
         if self.ism not in ISM_KINDS:
             raise ParameterError(f"parameter 'ism' is {self.ism!r}; allowed: {ISM_KINDS}")
+        if self.executor_kind not in EXECUTORS:
+            raise ParameterError(f"parameter 'executor' is {self.executor_kind!r}; allowed: "
+                                 f'{EXECUTORS}')
         if len(self.origin) != 2 or not all(math.isfinite(v) for v in self.origin):
             raise ParameterError(f"parameter 'origin' is {list(self.origin)!r}; allowed: two "
                                  f'finite numbers x, y in metres')

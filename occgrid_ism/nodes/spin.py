@@ -7,7 +7,18 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ['run_node']
+__all__ = ['run_node', 'EXECUTORS']
+
+#: Executors a node can run on. ``events`` is rclpy's EventsExecutor, experimental in Jazzy: it
+#: dispatches each message at a fraction of the single-threaded executor's cost (BENCHMARKS.md).
+EXECUTORS = ('single_threaded', 'events')
+
+
+def _executor(kind):
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
 
 
 def run_node(make_node, name, args=None, done=None, finish=None):
@@ -16,7 +27,9 @@ def run_node(make_node, name, args=None, done=None, finish=None):
 
     rclpy's own signal handlers are off, so that a signal only asks the loop to stop and
     ``finish(node, executor)`` still runs with the node alive (a last publication, a save).
-    A :class:`ParameterError` at construction is logged as fatal and gives exit code 1.
+    A :class:`ParameterError` at construction is logged as fatal and gives exit code 1. The
+    executor is the one of the node's ``executor_kind`` (one of :data:`EXECUTORS`), if it has
+    one.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
@@ -28,7 +41,7 @@ def run_node(make_node, name, args=None, done=None, finish=None):
         rclpy.logging.get_logger(name).fatal(str(exc))
         rclpy.try_shutdown()
         return 1
-    executor = SingleThreadedExecutor()
+    executor = _executor(getattr(node, 'executor_kind', 'single_threaded'))
     executor.add_node(node)
     try:
         while rclpy.ok() and not stop and not (done is not None and done(node)):
