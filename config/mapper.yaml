@@ -16,6 +16,7 @@ ism_mapper:
     position_quantum: 0.5     # footprints for the sensor position snapped to half cells
     publish_rate: 2.0
     queue_depth: 100          # readings held per topic while the mapper is busy
+    executor: single_threaded # or events: rclpy's EventsExecutor, experimental in Jazzy
     map_path: out/map
     sensors:
       names: [scanner]
