@@ -142,6 +142,33 @@ def test_prepared_discs_serve_every_pose_of_a_moving_sensor(monkeypatch, quantum
     assert len(built) == expected, 'a moving sensor built a disc after prepare_discs'
 
 
+@pytest.mark.parametrize('seed', range(24))
+def test_moving_sensor_reading_equals_sectoral_ism_of_its_footprint(seed):
+    """
+    The moving-sensor path (disc lookup, sector-ring table) against Footprint + ISM.
+
+    The FOV stays on the map (from_grid leaves off-map cells out of the ISM, the mapper does
+    not), and neither r_max nor the ring width is a multiple of the cell distances, so that no
+    cell lies on a range boundary, where the two may round differently.
+    """
+    rng = np.random.default_rng(100 + seed)
+    spec = GridSpec(0.02, 400, 400, -4.0, -4.0)
+    model = SensorModel(math.radians(rng.uniform(2, 180)), 0.9, 0.02, 0.01, 2.6, 0.05,
+                        rng.uniform(0.0, 0.3), 2.5037)
+    # Yaws near +-pi make the FOV cross the disc's -x axis.
+    yaw = rng.choice([rng.uniform(-7, 7), math.pi - 0.01, -math.pi + 0.02, math.pi])
+    pose = _lattice_pose(spec, (rng.uniform(-1, 1), rng.uniform(-1, 1), yaw))
+    sectors, prior = int(rng.integers(1, 17)), rng.choice([0.001, 0.05])
+    z = float(rng.choice([rng.uniform(0.1, 2.5), math.inf]))
+    mapper = OccupancyMapper(spec, sectors=sectors, prior=prior, ring_width=0.0213)
+    assert mapper.integrate(model, pose, z) > 0
+    fp = Footprint.from_grid(spec, pose, model, ring_width=0.0213)
+    llr = sectoral_ism(model, fp, model.z_max if z == math.inf else z, prior, sectors)
+    expected = np.zeros(spec.size)
+    expected[fp.cells] = np.clip(llr, logit(0.12), logit(0.97))
+    np.testing.assert_allclose(mapper.grid.log_odds, expected, rtol=0, atol=1e-5)
+
+
 def test_zero_quanta_compute_every_pose_exactly():
     spec = GridSpec(0.02, 300, 300, -3.0, -3.0)
     model = SensorModel(math.radians(15), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05, 2.5)
