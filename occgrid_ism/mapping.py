@@ -4,7 +4,7 @@ from collections import OrderedDict
 import math
 
 from occgrid_ism.footprint import Footprint, FootprintDisc
-from occgrid_ism.grid import LogOddsGrid
+from occgrid_ism.grid import GridSpec, LogOddsGrid
 from occgrid_ism.ism import IsmPlan, prepare_ism
 
 __all__ = ['OccupancyMapper', 'DEFAULT_PRIOR', 'ISM_KINDS']
@@ -150,8 +150,7 @@ class OccupancyMapper:
         res = self.spec.resolution
         if (self.position_quantum == 0.0
                 or FootprintDisc.cells_for(res, model.r_max) > MAX_DISC_CELLS):
-            fp = Footprint.from_grid(self.spec, pose, model, self.ring_width)
-            return _View(fp.cells, None, self._plan(model, fp), lambda: fp)
+            return self._place_exactly(model, pose)
         (ix, iy), offset = self._lattice_point(pose)
         disc = self._disc(offset, model)
         yaw, half = pose[2], model.fov / 2.0
@@ -190,6 +189,32 @@ class OccupancyMapper:
         if q == 0.0:
             return [0.0]
         return [k * q for k in range(int(math.ceil(1.0 / q - 1e-9)))]
+
+    def _place_exactly(self, model, pose):
+        """
+        Place a reading by its exact pose, as :meth:`Footprint.from_grid` computes it.
+
+        The footprint comes from a window of the map's lattice around the sensor that holds the
+        whole FOV, so that cells beyond the map's edge take part in the ISM as they do through
+        a disc; only the cells on the map are updated.
+        """
+        spec, res = self.spec, self.spec.resolution
+        reach = int(math.ceil(model.r_max / res)) + 1
+        ix0 = math.floor((pose[0] - spec.origin_x) / res) - reach
+        iy0 = math.floor((pose[1] - spec.origin_y) / res) - reach
+        window = GridSpec(res, 2 * reach + 1, 2 * reach + 1, spec.origin_x + ix0 * res,
+                          spec.origin_y + iy0 * res, spec.frame_id)
+        fp = Footprint.from_grid(window, pose, model, self.ring_width)
+        gx = fp.cells % window.width + ix0
+        gy = fp.cells // window.width + iy0
+        on_grid = (gx >= 0) & (gx < spec.width) & (gy >= 0) & (gy < spec.height)
+        cells = gy * spec.width + gx
+        if on_grid.all():
+            on_grid = None
+        else:
+            cells = cells[on_grid]
+        plan = self._plan(model, fp) if cells.size else None
+        return _View(cells, on_grid, plan, lambda: fp)
 
     def _lattice_point(self, pose):
         """Return the sensor's cell ``(ix, iy)`` and its offset in it, snapped to the lattice."""

@@ -178,11 +178,14 @@ def test_zero_quanta_compute_every_pose_exactly():
                                   Footprint.from_grid(spec, pose, model).cells)
 
 
-def test_map_edge_cuts_the_update_not_the_world():
+@pytest.mark.parametrize('position_quantum', [0.5, 0.0])
+def test_map_edge_cuts_the_update_not_the_world(position_quantum):
     """A grid that is part of a bigger one gets the same evidence on the cells they share."""
     model = SensorModel(math.radians(25), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05, 2.5)
-    big = OccupancyMapper(GridSpec(0.02, 300, 300, -3.0, -3.0), prior=0.05)
-    small = OccupancyMapper(GridSpec(0.02, 100, 150, -1.0, -0.5), prior=0.05)
+    big = OccupancyMapper(GridSpec(0.02, 300, 300, -3.0, -3.0), prior=0.05,
+                          position_quantum=position_quantum)
+    small = OccupancyMapper(GridSpec(0.02, 100, 150, -1.0, -0.5), prior=0.05,
+                            position_quantum=position_quantum)
     pose = (-0.9, 0.3, 0.4)                       # the FOV leaves the small grid on two sides
     for z in (1.2, 2.0, math.inf):
         big.integrate(model, pose, z)
