@@ -263,7 +263,7 @@ class FootprintDisc:
 
     @staticmethod
     def cells_for(resolution, r_max):
-        """Estimate how many cells a disc of radius ``r_max`` holds (about 60 bytes each)."""
+        """Estimate how many cells a disc of radius ``r_max`` holds (about 50 bytes each)."""
         return int(math.pi * (r_max / resolution + 1.0) ** 2)
 
     def __init__(self, resolution, offset, r_min, r_max, ring_width=None):

@@ -106,7 +106,8 @@ class IsmPlan:
 
     Everything that does not depend on ``z`` is computed once here; a reading then costs a few
     passes over the rings and one affine evaluation per item (a group when the prior is uniform,
-    else a cell). Fixed sensors keep their plan. Build it with :func:`prepare_ism`.
+    else a cell). Fixed sensors keep their plan. Build it with :func:`prepare_ism`, or with
+    :meth:`sector_rings` from a table of sector-rings (as a moving sensor's disc gives it).
 
     Per item ``i`` of ring ``R`` (eq 24/29 for a cell, eq 34-36 for a sector-ring)::
 

@@ -50,7 +50,7 @@ class OccupancyMapper:
     The sensor's position is snapped to a lattice of ``position_quantum`` cells (by default at
     most a quarter cell away; its yaw is kept exact). All poses on the same lattice point of
     their cell share one :class:`FootprintDisc`, so a moving sensor gets its footprint by a
-    binary search per ring instead of trigonometry over its cells. ``position_quantum=0``
+    table lookup per ring instead of trigonometry over its cells. ``position_quantum=0``
     computes every footprint from the exact pose.
 
     Parameters
@@ -68,7 +68,8 @@ class OccupancyMapper:
     cache_size : int
         Footprints (with their prepared ISM) kept for reuse, and as many placed poses.
     position_quantum : float
-        Lattice step of the sensor position, in cells, in ``[0, 1]``; 0: exact.
+        Lattice step of the sensor position, in cells: 0 (exact poses) or in ``[0.25, 1]``
+        (at most 16 lattice points a cell, each with its disc).
     disc_cache_size : int, optional
         Footprint discs kept: one per lattice point and sensor range. Defaults to every lattice
         point (4 at ``position_quantum=0.5``) of four sensor ranges.
@@ -95,9 +96,10 @@ class OccupancyMapper:
             raise ValueError(f'prior={prior!r} must lie in the open interval (0, 1)')
         if ring_width is not None and not (math.isfinite(ring_width) and ring_width > 0.0):
             raise ValueError(f'ring_width={ring_width!r} must be a positive number of metres')
-        if not 0.0 <= float(position_quantum) <= 1.0:
-            raise ValueError(f'position_quantum={position_quantum!r} must lie in [0, 1] cells '
-                             '(0: exact poses)')
+        if not (float(position_quantum) == 0.0 or 0.25 <= float(position_quantum) <= 1.0):
+            raise ValueError(f'position_quantum={position_quantum!r} must be 0 (exact poses) or '
+                             'lie in [0.25, 1] cells (a finer lattice needs more than 16 '
+                             'footprint discs per sensor range)')
         self.position_quantum = float(position_quantum)
         if disc_cache_size is None:
             disc_cache_size = 4 * len(self.lattice_offsets()) ** 2

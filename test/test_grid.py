@@ -68,7 +68,8 @@ def test_mapper_integrate_equals_footprint_plus_ism_plus_fusion():
 
 @pytest.mark.parametrize('kwargs, name', [
     ({'ism': 'fast'}, 'ism'), ({'sectors': 0}, 'sectors'), ({'prior': 1.0}, 'prior'),
-    ({'ring_width': -1.0}, 'ring_width'),
+    ({'ring_width': -1.0}, 'ring_width'), ({'position_quantum': 0.1}, 'position_quantum'),
+    ({'position_quantum': 1.5}, 'position_quantum'),
 ])
 def test_mapper_validation(kwargs, name):
     with pytest.raises(ValueError, match=name):

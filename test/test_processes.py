@@ -19,6 +19,8 @@ def _exe(name):
     ('ism_mapper:\n  ros__parameters:\n    ism: fancy\n    sensors:\n      names: [a]\n'
      '      a: {pose: [0.0, 0.0, 0.0]}\n', "'ism'"),
     ('ism_mapper:\n  ros__parameters:\n    prior: 2.0\n', 'prior'),
+    ('ism_mapper:\n  ros__parameters:\n    position_quantum: 0.1\n    sensors:\n      names: [a]\n'
+     '      a: {pose: [0.0, 0.0, 0.0]}\n', "'position_quantum'"),
     ('ism_mapper:\n  ros__parameters:\n    executor: fast\n    sensors:\n      names: [a]\n'
      '      a: {pose: [0.0, 0.0, 0.0]}\n', "'executor'"),
     ('ism_mapper:\n  ros__parameters:\n    sensors:\n      names: [a]\n', 'sensors.a'),

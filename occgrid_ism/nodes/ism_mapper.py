@@ -172,7 +172,8 @@ class IsmMapper(Node):
         self.ring_width = d('ring_width', 0.0, 'Range bin, metres; 0 = resolution', 0.0, 10.0)
         self.position_quantum = d('position_quantum', 0.5,
                                   'Sensor positions snap to this fraction of a cell for the '
-                                  'footprint geometry (0 = exact, slower for moving sensors)',
+                                  'footprint geometry: 0 (exact, slower for moving sensors) '
+                                  'or 0.25-1',
                                   0.0, 1.0)
         self.publish_rate = d('publish_rate', 2.0, 'Map publications per second', 0.01, 100.0)
         self.queue_depth = d('queue_depth', 100, 'Readings and poses each input topic holds '
@@ -198,6 +199,9 @@ class IsmMapper(Node):
         if self.executor_kind not in EXECUTORS:
             raise ParameterError(f"parameter 'executor' is {self.executor_kind!r}; allowed: "
                                  f'{EXECUTORS}')
+        if not (self.position_quantum == 0.0 or self.position_quantum >= 0.25):
+            raise ParameterError(f"parameter 'position_quantum' is {self.position_quantum!r}; "
+                                 'allowed: 0 (exact poses) or [0.25, 1] cells')
         if len(self.origin) != 2 or not all(math.isfinite(v) for v in self.origin):
             raise ParameterError(f"parameter 'origin' is {list(self.origin)!r}; allowed: two "
                                  f'finite numbers x, y in metres')
