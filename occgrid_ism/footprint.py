@@ -147,20 +147,30 @@ class Footprint:
         bearing = bearing[order]
         cells = (iy * grid_spec.width + ix)[order]
 
-        def extents(ends, pick):
+        def extents(ends):
             cell = order[ends]
-            extent = None
-            for sx in (-0.5, 0.5):
-                for sy in (-0.5, 0.5):
-                    corner = np.arctan2(dy[cell] + sy * res, dx[cell] + sx * res)
-                    rel = _wrap(corner - np.arctan2(dy[cell], dx[cell]))
-                    extent = rel if extent is None else pick(extent, rel)
-            return extent
+            return _corner_extents(dx[cell], dy[cell], res, np.arctan2(dy[cell], dx[cell]))
 
-        cs_lo, cs_hi = _cross_sections(ring, bearing, half,
-                                       lambda first: extents(first, np.minimum),
-                                       lambda last: extents(last, np.maximum))
+        cs_lo, cs_hi = _cross_sections(ring, bearing, half, lambda first: extents(first)[0],
+                                       lambda last: extents(last)[1])
         return cls(cells, ring, bearing, cs_lo, cs_hi, ring_range)
+
+
+def _corner_extents(vx, vy, resolution, theta):
+    """
+    Angular extent of cells around their centre bearing ``theta``, from their corners.
+
+    ``(vx, vy)`` are the cell centres relative to the sensor. Returns the smallest and largest
+    corner bearing relative to ``theta`` (wrapped, so nothing jumps at the -x axis).
+    """
+    ext_lo = np.full(theta.shape, np.inf)
+    ext_hi = np.full(theta.shape, -np.inf)
+    for sx in (-0.5, 0.5):
+        for sy in (-0.5, 0.5):
+            rel = _wrap(np.arctan2(vy + sy * resolution, vx + sx * resolution) - theta)
+            np.minimum(ext_lo, rel, out=ext_lo)
+            np.maximum(ext_hi, rel, out=ext_hi)
+    return ext_lo, ext_hi
 
 
 def _cross_sections(ring, bearing, half, extent_lo, extent_hi):
@@ -285,15 +295,7 @@ class FootprintDisc:
         self.dx = steps[sel_x][order].astype(np.int32)
         self.dy = steps[sel_y][order].astype(np.int32)
         vx, vy, theta, ring = vx[order], vy[order], theta[order], ring[order]
-        # Angular extent of each cell around its centre bearing: its corners' bearings.
-        ext_lo = np.full(n, np.inf)
-        ext_hi = np.full(n, -np.inf)
-        for sx in (-0.5, 0.5):
-            for sy in (-0.5, 0.5):
-                corner = np.arctan2(vy + sy * resolution, vx + sx * resolution)
-                rel = _wrap(corner - theta)
-                np.minimum(ext_lo, rel, out=ext_lo)
-                np.maximum(ext_hi, rel, out=ext_hi)
+        ext_lo, ext_hi = _corner_extents(vx, vy, resolution, theta)
         # One spare element each, so that the index of the cell before a ring's first (-1) or
         # after the disc's last (n) can be gathered; what it holds is never used.
         self.theta = np.append(theta, 0.0)
@@ -429,7 +431,7 @@ class FootprintDisc:
         u, wraps, axis = self._arcs(yaw, half, sectors)
         idx = self._cells(u, wraps)[0]
         after, turn = self._at(u, wraps)
-        before, turn_before = self._at(u - 1, wraps) if wraps else (after - 1, 0.0)
+        before, turn_before = self._at(u - 1, wraps)
         theta_after = self.theta[after] + turn
         theta_before = self.theta[before] + turn_before
         edge = np.where(u == u[:, :1], theta_after + self.ext_lo[after],

@@ -122,28 +122,24 @@ class IsmPlan:
     matter: the posterior stays within rounding of eq 4.
     """
 
-    def __init__(self, model, ring_range, group_ring, group_mass, prior, group_of_cell=None,
-                 group_count=None):
+    def __init__(self, model, ring_range, group_ring, group_mass, prior, group_of_cell=None):
         """
         Prepare from the groups of a footprint's cells (see :func:`ism_groups`).
 
-        Groups sorted by ring, ``group_ring`` and ``group_mass`` each. With neither
-        ``group_of_cell`` nor ``group_count``, every cell is its own group: the exact ISM.
-        ``group_count`` alone says the groups are runs of consecutive cells (as footprints sorted
-        by ring then bearing give them); ``group_of_cell`` assigns cells freely (runs too, when
-        it never decreases).
+        Groups sorted by ring, ``group_ring`` and ``group_mass`` each. Without
+        ``group_of_cell``, every cell is its own group: the exact ISM.
         """
         d_g = group_mass
-        sectoral = group_of_cell is not None or group_count is not None
-        if not sectoral:
-            group_count = np.ones(group_ring.size, np.int64)
-        elif group_count is None:
+        sectoral = group_of_cell is not None
+        if sectoral:
             group_count = np.bincount(group_of_cell, minlength=group_ring.size)
+        else:
+            group_count = np.ones(group_ring.size, np.int64)
         n_rings = int(ring_range.size)
         self.n_cells = int(group_count.sum())
         self.uniform = uniform = prior.ndim == 0
         if not uniform and group_of_cell is None:
-            group_of_cell = np.repeat(np.arange(group_ring.size), group_count)
+            group_of_cell = np.arange(group_ring.size)
         log_e_cell = np.log1p(-prior)
         if uniform:
             log_e_g = group_count * float(log_e_cell)
@@ -168,9 +164,9 @@ class IsmPlan:
         if uniform:
             item_group = np.arange(group_ring.size)
             log_e_item = np.full(group_ring.size, float(log_e_cell))
-            if group_of_cell is None or np.all(np.diff(group_of_cell) >= 0):
-                self.cell_run = group_count if sectoral else None
-            else:
+            if sectoral and np.all(np.diff(group_of_cell) >= 0):
+                self.cell_run = group_count
+            elif sectoral:
                 self.cell_item = group_of_cell
         else:
             item_group = group_of_cell

@@ -149,9 +149,7 @@ class OccupancyMapper:
     def _place(self, model, pose):
         if not all(math.isfinite(v) for v in pose):
             raise ValueError(f'pose={pose!r} must be finite')
-        res = self.spec.resolution
-        if (self.position_quantum == 0.0
-                or FootprintDisc.cells_for(res, model.r_max) > MAX_DISC_CELLS):
+        if not self._uses_discs(model):
             return self._place_exactly(model, pose)
         (ix, iy), offset = self._lattice_point(pose)
         disc = self._disc(offset, model)
@@ -169,12 +167,10 @@ class OccupancyMapper:
         if 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height:
             cells, on_grid = relative + (iy * width + ix), None
         else:
-            # Part of the FOV is off the map: update only the cells on it.
+            # Part of the FOV may be off the map: update only the cells on it.
             if idx is None:
                 idx = disc.footprint_indices(yaw, half)
-            gx, gy = disc.dx[idx] + ix, disc.dy[idx] + iy
-            on_grid = (gx >= 0) & (gx < width) & (gy >= 0) & (gy < height)
-            cells = (gy * width + gx)[on_grid]
+            cells, on_grid = self._on_map(disc.dx[idx] + ix, disc.dy[idx] + iy)
         if cells.size == 0:
             plan = None
         elif self.ism == 'sectoral':
@@ -207,16 +203,24 @@ class OccupancyMapper:
         window = GridSpec(res, 2 * reach + 1, 2 * reach + 1, spec.origin_x + ix0 * res,
                           spec.origin_y + iy0 * res, spec.frame_id)
         fp = Footprint.from_grid(window, pose, model, self.ring_width)
-        gx = fp.cells % window.width + ix0
-        gy = fp.cells // window.width + iy0
+        cells, on_grid = self._on_map(fp.cells % window.width + ix0,
+                                      fp.cells // window.width + iy0)
+        plan = self._plan(model, fp) if cells.size else None
+        return _View(cells, on_grid, plan, lambda: fp)
+
+    def _on_map(self, gx, gy):
+        """Flat indices of the cells ``(gx, gy)`` on the map, and which they are (None: all)."""
+        spec = self.spec
         on_grid = (gx >= 0) & (gx < spec.width) & (gy >= 0) & (gy < spec.height)
         cells = gy * spec.width + gx
         if on_grid.all():
-            on_grid = None
-        else:
-            cells = cells[on_grid]
-        plan = self._plan(model, fp) if cells.size else None
-        return _View(cells, on_grid, plan, lambda: fp)
+            return cells, None
+        return cells[on_grid], on_grid
+
+    def _uses_discs(self, model):
+        """Whether footprints of ``model`` come from discs (else from exact poses)."""
+        return (self.position_quantum != 0.0 and
+                FootprintDisc.cells_for(self.spec.resolution, model.r_max) <= MAX_DISC_CELLS)
 
     def _lattice_point(self, pose):
         """Return the sensor's cell ``(ix, iy)`` and its offset in it, snapped to the lattice."""
@@ -290,8 +294,7 @@ class OccupancyMapper:
         a 10 m range at 2 cm takes about half a second: better at start-up than on a moving
         sensor's first readings, while its input queues fill.
         """
-        if (self.position_quantum == 0.0 or
-                FootprintDisc.cells_for(self.spec.resolution, model.r_max) > MAX_DISC_CELLS):
+        if not self._uses_discs(model):
             return 0
         offsets = self.lattice_offsets()
         for ox in offsets:
