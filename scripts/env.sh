@@ -4,9 +4,13 @@
 #   1. ROS 2 Jazzy: a sourced Jazzy (ROS_DISTRO=jazzy and rclpy importable) is used as it is;
 #      otherwise a .venv with CPython 3.12 or 3.11 gets the pinned wheels of requirements.txt
 #      (installed once, skipped while requirements.txt is unchanged).
-#   2. colcon builds the package into install/ (skipped while the sources are unchanged) and
+#   2. tf2_msgs: used as it is where importable (a sourced Jazzy has it); otherwise built once from
+#      the interface definitions in scripts/tf2_msgs/ with the ROS 2 wheels' rosidl generators into
+#      .deps/tf2_msgs (rebuilt only when those files, requirements.txt or the Python change), and
+#      put on AMENT_PREFIX_PATH, PYTHONPATH and LD_LIBRARY_PATH of this shell and its children.
+#   3. colcon builds the package into install/ (skipped while the sources are unchanged) and
 #      install/setup.bash is sourced, so the ament index finds occgrid_ism as `ros2 run` does.
-#   3. DDS stays on this machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and a ROS_DOMAIN_ID of
+#   4. DDS stays on this machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and a ROS_DOMAIN_ID of
 #      this run's own unless OCCGRID_ISM_KEEP_DOMAIN_ID=1 keeps the caller's.
 
 OCCGRID_ISM_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -57,6 +61,91 @@ _ogi_setup_venv() {
   source "$venv/bin/activate"
 }
 
+# Prepend DIR to the colon-separated variable NAME unless it is there already; export NAME.
+_ogi_prepend() {
+  local name="$1" dir="$2" value
+  value="${!name:-}"
+  case ":$value:" in
+    *":$dir:"*) ;;
+    *) value="$dir${value:+:$value}" ;;
+  esac
+  export "$name=$value"
+}
+
+# Configure, build and install scripts/tf2_msgs into PREFIX ($1) with cmake, the rosidl generators
+# and the Python of this shell (python3). The ROS 2 wheels' CMake export files name include
+# directories of the Python that built them; scripts/tf2_msgs/CMakeLists.txt points those at this
+# Python. Build log: .deps/tf2_msgs-build.log.
+_ogi_build_tf2_msgs() {
+  local prefix="$1" src="$OCCGRID_ISM_ROOT/scripts/tf2_msgs"
+  local build="$OCCGRID_ISM_ROOT/.deps/build/tf2_msgs" log="$OCCGRID_ISM_ROOT/.deps/tf2_msgs-build.log"
+  local python pyprefix jobs tool
+  local -a generator=()
+  for tool in cmake cc c++; do
+    command -v "$tool" >/dev/null 2>&1 && continue
+    _ogi_log "building tf2_msgs needs $tool (cmake comes with requirements.txt; a C/C++ compiler"
+    _ogi_log "with e.g. apt-get install g++), or a ROS 2 Jazzy with tf2_msgs sourced"
+    return 1
+  done
+  python="$(command -v python3)" || { _ogi_log "no python3 to build tf2_msgs with"; return 1; }
+  pyprefix="$(python3 -c 'import sys; print(sys.prefix)')" || return 1
+  command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
+  jobs="$(nproc 2>/dev/null || echo 2)"
+  rm -rf "$build" "$prefix"
+  mkdir -p "$build" || return 1
+  (
+    # The generators find each other, and the typesupports, through the ament index: the venv's
+    # prefix (the pip wheels install there) ahead of whatever is sourced.
+    if [ -d "$pyprefix/share/ament_index" ]; then
+      _ogi_prepend AMENT_PREFIX_PATH "$pyprefix"
+      _ogi_prepend CMAKE_PREFIX_PATH "$pyprefix"
+    fi
+    cmake -S "$src" -B "$build" "${generator[@]}" -DCMAKE_BUILD_TYPE=Release \
+        -DBUILD_TESTING=OFF -DCMAKE_INSTALL_PREFIX="$prefix" -DPython3_EXECUTABLE="$python" \
+      && cmake --build "$build" --parallel "$jobs" \
+      && cmake --install "$build"
+  ) >"$log" 2>&1 || {
+    _ogi_log "tf2_msgs build failed; last lines of $log:"
+    tail -n 40 "$log" >&2
+    return 1
+  }
+  rm -rf "$build"
+}
+
+# tf2_msgs for this shell: an importable one (a sourced Jazzy's) is used as it is; else the one
+# built into .deps/tf2_msgs, (re)built when the stamp (interface files, build files,
+# requirements.txt, Python version and prefix) changed, and exported for every later process.
+_ogi_tf2_msgs() {
+  local prefix="$OCCGRID_ISM_ROOT/.deps/tf2_msgs" origin want stamp site start
+  origin="$(python3 -c 'import os, tf2_msgs.msg as m; print(os.path.abspath(m.__file__))' \
+    2>/dev/null)"
+  if [ -n "$origin" ] && [ "${origin#"$prefix"/}" = "$origin" ]; then
+    _ogi_log "using the installed tf2_msgs (${origin%/msg/__init__.py})"
+    return 0
+  fi
+  want="$( (cd "$OCCGRID_ISM_ROOT" && _ogi_hash requirements.txt \
+      $(find scripts/tf2_msgs -type f | sort); \
+    python3 -c 'import sys; print(sys.version, sys.prefix)') | sha256sum | cut -d' ' -f1)"
+  stamp="$prefix/.occgrid_ism_tf2_msgs"
+  if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+    _ogi_log "building tf2_msgs from scripts/tf2_msgs into .deps/tf2_msgs (once)"
+    start=$SECONDS
+    _ogi_build_tf2_msgs "$prefix" || return 1
+    echo "$want" > "$stamp.tmp" && mv "$stamp.tmp" "$stamp"
+    _ogi_log "tf2_msgs built in $((SECONDS - start)) s"
+  fi
+  site="$prefix/lib/$(python3 -c 'import sys; print("python%d.%d" % sys.version_info[:2])')"
+  site="$site/site-packages"
+  _ogi_prepend AMENT_PREFIX_PATH "$prefix"
+  _ogi_prepend PYTHONPATH "$site"
+  _ogi_prepend LD_LIBRARY_PATH "$prefix/lib"
+  if ! python3 -c 'import tf2_msgs.msg' >/dev/null 2>&1; then
+    _ogi_log "tf2_msgs in $prefix does not import; remove .deps/ to rebuild it"
+    return 1
+  fi
+  return 0
+}
+
 _ogi_build() {
   local stamp="$OCCGRID_ISM_ROOT/install/.occgrid_ism_sources" want
   want="$(cd "$OCCGRID_ISM_ROOT" && _ogi_hash package.xml setup.py setup.cfg resource/* \
@@ -87,6 +176,7 @@ occgrid_ism_bootstrap() {
     export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
   fi
   mkdir -p "$OCCGRID_ISM_ROOT/log"
+  _ogi_tf2_msgs || return 1
   _ogi_build || return 1
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
   if [ "${OCCGRID_ISM_KEEP_DOMAIN_ID:-0}" != 1 ] || [ -z "${ROS_DOMAIN_ID:-}" ]; then
