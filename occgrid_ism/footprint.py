@@ -91,6 +91,20 @@ class Footprint:
             self._cache[key] = np.clip(s, 0, sectors - 1)
         return self._cache[key]
 
+    @staticmethod
+    def cells_bound(resolution, fov, r_max):
+        """
+        Upper bound on the cells of any footprint of a FOV ``fov`` out to ``r_max``.
+
+        A footprint's cells have their centre in the FOV's sector (convex for ``fov <= pi``),
+        so their squares lie in the sector grown by half a cell diagonal ``h``, whose area is
+        the sector's plus its perimeter times ``h`` plus ``pi h^2`` (Steiner's formula). In
+        cells, with ``n = r_max / resolution``: ``fov n^2 / 2 + (2 + fov) n / sqrt(2) + pi / 2``,
+        bounded here by ``fov (n + 2)^2 / 2 + 4 (n + 3)``. Needs no geometry.
+        """
+        n = float(r_max) / float(resolution)
+        return int(math.ceil(0.5 * float(fov) * (n + 2.0) ** 2 + 4.0 * (n + 3.0)))
+
     @classmethod
     def from_grid(cls, grid_spec, pose, model, ring_width=None):
         """
@@ -117,6 +131,8 @@ class Footprint:
         x0, y0, yaw = (float(v) for v in pose)
         if not all(math.isfinite(v) for v in (x0, y0, yaw)):
             raise ValueError(f'pose={pose!r} must be finite')
+        # A yaw of many turns would leave no room for the FOV's edges (yaw +- half == yaw).
+        yaw = math.remainder(yaw, 2.0 * math.pi)
         res = grid_spec.resolution
         ring_width = res if ring_width is None else float(ring_width)
         if not (math.isfinite(ring_width) and ring_width > 0.0):

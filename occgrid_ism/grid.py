@@ -16,6 +16,10 @@ __all__ = ['GridSpec', 'LogOddsGrid', 'logit', 'KNOWN_LOG_ODDS']
 #: Smallest |log-odds| of a cell that counts as known (P outside 0.4975..0.5025).
 KNOWN_LOG_ODDS = 0.01
 
+#: Cells converted at a time by :meth:`LogOddsGrid.occupancy_data`, :meth:`~LogOddsGrid.known`
+#: and :meth:`~LogOddsGrid.probability`: bounds their float64 temporaries to 2 MB each.
+CHUNK_CELLS = 1 << 18
+
 
 def logit(p):
     """Log-odds ``log(p / (1 - p))``."""
@@ -40,13 +44,17 @@ class GridSpec:
 
     """
 
+    #: Most cells along either axis.
+    MAX_CELLS_A_SIDE = 100_000
+
     def __init__(self, resolution, width, height, origin_x=0.0, origin_y=0.0, frame_id='map'):
         resolution = float(resolution)
         if not (math.isfinite(resolution) and resolution > 0.0):
             raise ValueError(f'resolution={resolution!r} must be a positive number of metres')
         for name, value in (('width', width), ('height', height)):
-            if int(value) != value or not 0 < int(value) <= 100_000:
-                raise ValueError(f'{name}={value!r} must be an integer in [1, 100000] cells')
+            if not _is_integer(value) or not 0 < int(value) <= self.MAX_CELLS_A_SIDE:
+                raise ValueError(f'{name}={value!r} must be an integer in '
+                                 f'[1, {self.MAX_CELLS_A_SIDE}] cells')
         for name, value in (('origin_x', origin_x), ('origin_y', origin_y)):
             if not math.isfinite(float(value)):
                 raise ValueError(f'{name}={value!r} must be finite')
@@ -72,24 +80,6 @@ class GridSpec:
     def size(self):
         """Count the cells."""
         return self.width * self.height
-
-    def cell_index(self, x, y, clip=False):
-        """
-        Integer cell ``(ix, iy)`` holding point ``(x, y)``.
-
-        With ``clip=True`` the point is clamped into the grid, and ``(None, None)`` is returned
-        only for non-finite input; otherwise a point outside gives ``(None, None)``.
-        """
-        fx = (float(x) - self.origin_x) / self.resolution
-        fy = (float(y) - self.origin_y) / self.resolution
-        if not (math.isfinite(fx) and math.isfinite(fy)):
-            return None, None
-        ix, iy = int(math.floor(fx)), int(math.floor(fy))
-        if clip:
-            return min(max(ix, 0), self.width - 1), min(max(iy, 0), self.height - 1)
-        if 0 <= ix < self.width and 0 <= iy < self.height:
-            return ix, iy
-        return None, None
 
     def cell_centers(self):
         """Arrays ``(x, y)`` of shape ``(height, width)``: the centre of every cell."""
@@ -150,9 +140,20 @@ class LogOddsGrid:
         if observe:
             self.observed[cells] = True
 
+    def _chunks(self):
+        """Slices of at most :data:`CHUNK_CELLS` flat cells covering the map, in order."""
+        step = max(int(CHUNK_CELLS), 1)
+        return (slice(lo, min(lo + step, self.spec.size)) for lo in range(0, self.spec.size, step))
+
     def probability(self):
-        """Occupancy probability of every cell (0.5 where never seen), shape (height, width)."""
-        p = 1.0 / (1.0 + np.exp(-self.log_odds.astype(float)))
+        """
+        Occupancy probability of every cell (0.5 where never seen), shape (height, width).
+
+        The float64 result is the only full-size array made: it is computed a chunk at a time.
+        """
+        p = np.empty(self.spec.size)
+        for part in self._chunks():
+            _sigmoid(self.log_odds[part], out=p[part])
         return p.reshape(self.spec.height, self.spec.width)
 
     def known(self):
@@ -162,13 +163,60 @@ class LogOddsGrid:
         A cell can be in view and still learn nothing: under the nearest-target model, cells
         behind a detection are shadowed (eq 29 gives them a log-likelihood ratio of about 0).
         Reporting them as 50 % would let a trinary consumer (nav2's static layer) take them
-        for free space; they are unknown.
+        for free space; they are unknown. Flat bool array; the temporaries are one chunk.
         """
-        return self.observed & (np.abs(self.log_odds) >= KNOWN_LOG_ODDS)
+        out = np.empty(self.spec.size, dtype=bool)
+        for part in self._chunks():
+            self._known(part, out[part])
+        return out
 
-    def occupancy_data(self):
-        """Convert to ``OccupancyGrid.data``: int8, -1 unknown (see :meth:`known`), else 0..100."""
-        p = 1.0 / (1.0 + np.exp(-self.log_odds.astype(float)))
-        data = np.rint(100.0 * p).astype(np.int8)
-        data[~self.known()] = -1
+    def _known(self, part, out):
+        """:meth:`known` of the flat cells ``part``, into ``out``."""
+        np.greater_equal(np.abs(self.log_odds[part]), KNOWN_LOG_ODDS, out=out)
+        out &= self.observed[part]
+        return out
+
+    def occupancy_data(self, cells=None):
+        """
+        Convert to ``OccupancyGrid.data``: int8, -1 unknown (see :meth:`known`), else 0..100.
+
+        The value is ``rint(100 P)``, with ``P`` computed in float64 from the float32 log-odds:
+        a chunk of :data:`CHUNK_CELLS` cells at a time, so that the temporaries stay a few MB
+        whatever the map's size (a 100 m map at 2 cm has 25 M cells). ``cells``, a slice of
+        flat indices (rows ``lo`` to ``hi`` are ``slice(lo * width, hi * width)``), converts
+        only those; the default is the whole map.
+        """
+        cells = slice(0, self.spec.size) if cells is None else cells
+        lo, hi, _ = cells.indices(self.spec.size)
+        data = np.empty(max(hi - lo, 0), dtype=np.int8)
+        step = max(int(CHUNK_CELLS), 1)
+        p = np.empty(min(step, data.size))
+        known = np.empty(p.size, dtype=bool)
+        for start in range(lo, hi, step):
+            stop = min(start + step, hi)
+            n = stop - start
+            part = slice(start, stop)
+            _sigmoid(self.log_odds[part], out=p[:n])
+            p[:n] *= 100.0
+            np.rint(p[:n], out=p[:n])
+            out = data[start - lo:stop - lo]
+            out[...] = p[:n]
+            out[~self._known(part, known[:n])] = -1
         return data
+
+
+def _is_integer(value):
+    """Whether ``value`` is a finite number with an integer value (not NaN or inf)."""
+    try:
+        return math.isfinite(float(value)) and int(value) == value
+    except (TypeError, ValueError):
+        return False
+
+
+def _sigmoid(log_odds, out):
+    """Write ``1 / (1 + exp(-x))`` of float32 ``log_odds``, computed in float64, into ``out``."""
+    np.negative(log_odds, out=out)
+    np.exp(out, out=out)
+    out += 1.0
+    np.divide(1.0, out, out=out)
+    return out

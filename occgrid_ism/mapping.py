@@ -7,7 +7,8 @@ from occgrid_ism.footprint import Footprint, FootprintDisc
 from occgrid_ism.grid import GridSpec, LogOddsGrid
 from occgrid_ism.ism import IsmPlan, prepare_ism
 
-__all__ = ['OccupancyMapper', 'DEFAULT_PRIOR', 'ISM_KINDS']
+__all__ = ['OccupancyMapper', 'ReadingDropped', 'DEFAULT_PRIOR', 'ISM_KINDS',
+           'MAX_CELLS_PER_READING']
 
 #: ISM prior ``P(o(c))`` of a cell before looking, chosen by measurement against ground truth
 #: (EVALUATION.md): a realistic obstacle density at centimetre cells, not "unknown".
@@ -18,6 +19,28 @@ ISM_KINDS = ('sectoral', 'exact')
 #: Largest FootprintDisc built (about 48 bytes a cell, so some 100 MB): a sensor whose range
 #: needs more (30 m at 2 cm) gets every footprint computed from its exact pose instead.
 MAX_DISC_CELLS = 2_000_000
+
+#: Default budget of one reading: the most cells its footprint may hold (on the map or beyond
+#: its edge, where cells still take part in the ISM), as :meth:`Footprint.cells_bound` counts
+#: them from the FOV and range alone. The cost of a reading grows with its cells (about 150
+#: bytes each while its footprint is computed): 2 M cells, as many as the largest disc, take
+#: under a second and 250-370 MB. That is a 180 degree FOV out to 22 m at 2 cm (56 m at 5 cm),
+#: 25 degrees out to 60 m, 15 degrees out to 77 m. A sensor whose FOV and range need more
+#: raises ReadingDropped('too_large') before any geometry.
+MAX_CELLS_PER_READING = 2_000_000
+
+
+class ReadingDropped(ValueError):
+    """
+    A reading refused as a whole, the map unchanged; ``reason`` names why, for a drop counter.
+
+    ``'off_map'``: the sensor's disc of radius ``r_max`` cannot reach a cell of the map.
+    ``'too_large'``: its footprint would hold more cells than the mapper's budget.
+    """
+
+    def __init__(self, reason, message):
+        super().__init__(message)
+        self.reason = reason
 
 
 class _View:
@@ -73,6 +96,10 @@ class OccupancyMapper:
     disc_cache_size : int, optional
         Footprint discs kept: one per lattice point and sensor range. Defaults to every lattice
         point (4 at ``position_quantum=0.5``) of four sensor ranges.
+    max_cells_per_reading : int
+        Budget of one reading: a reading whose footprint could hold more cells (FOV and range
+        at the grid's resolution, :meth:`Footprint.cells_bound`) raises
+        :class:`ReadingDropped` ``'too_large'`` instead of taking seconds and gigabytes.
 
     Examples
     --------
@@ -87,7 +114,8 @@ class OccupancyMapper:
 
     def __init__(self, grid_spec, ism='sectoral', sectors=3, prior=DEFAULT_PRIOR,
                  clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
-                 position_quantum=0.5, disc_cache_size=None):
+                 position_quantum=0.5, disc_cache_size=None,
+                 max_cells_per_reading=MAX_CELLS_PER_READING):
         if ism not in ISM_KINDS:
             raise ValueError(f'ism={ism!r} must be one of {ISM_KINDS}')
         if int(sectors) != sectors or not 1 <= int(sectors) <= 1024:
@@ -103,7 +131,8 @@ class OccupancyMapper:
         self.position_quantum = float(position_quantum)
         if disc_cache_size is None:
             disc_cache_size = 4 * len(self.lattice_offsets()) ** 2
-        for name, value in (('cache_size', cache_size), ('disc_cache_size', disc_cache_size)):
+        for name, value in (('cache_size', cache_size), ('disc_cache_size', disc_cache_size),
+                            ('max_cells_per_reading', max_cells_per_reading)):
             if int(value) != value or int(value) < 1:
                 raise ValueError(f'{name}={value!r} must be a positive integer')
         self.spec = grid_spec
@@ -114,6 +143,7 @@ class OccupancyMapper:
         self.ring_width = None if ring_width is None else float(ring_width)
         self._cache_size = int(cache_size)
         self._disc_cache_size = int(disc_cache_size)
+        self.max_cells_per_reading = int(max_cells_per_reading)
         self._views = OrderedDict()
         self._seen = OrderedDict()
         self._discs = OrderedDict()
@@ -149,6 +179,10 @@ class OccupancyMapper:
     def _place(self, model, pose):
         if not all(math.isfinite(v) for v in pose):
             raise ValueError(f'pose={pose!r} must be finite')
+        self._check_reach(model, pose)
+        self._check_budget(model)
+        # A yaw of many turns would leave no room for the FOV's edges (yaw +- half == yaw).
+        pose = (pose[0], pose[1], math.remainder(pose[2], 2.0 * math.pi))
         if not self._uses_discs(model):
             return self._place_exactly(model, pose)
         (ix, iy), offset = self._lattice_point(pose)
@@ -180,6 +214,40 @@ class OccupancyMapper:
         return _View(cells, on_grid, plan,
                      (lambda: fp) if fp is not None else
                      (lambda: disc.footprint(yaw, half, width)[0]))
+
+    def _check_reach(self, model, pose):
+        """
+        Raise ReadingDropped('off_map') if no footprint at ``pose`` can hold a cell of the map.
+
+        A footprint holds cells whose centre lies within ``r_max`` of the sensor; the snapped
+        position (:meth:`_lattice_point`) is within a cell of the pose. So a pose farther than
+        ``r_max`` plus one cell from the map's rectangle cannot touch it: decided from the
+        distance alone, before any geometry (and before any arithmetic that a position of
+        1e20 m would overflow).
+        """
+        spec = self.spec
+        gaps = []
+        for value, lo, n in ((pose[0], spec.origin_x, spec.width),
+                             (pose[1], spec.origin_y, spec.height)):
+            hi = lo + n * spec.resolution
+            gaps.append(max(lo - value, value - hi, 0.0))
+        distance = math.hypot(*gaps)
+        if distance > model.r_max + spec.resolution:
+            raise ReadingDropped('off_map', f'pose {pose[0]:.6g}, {pose[1]:.6g} is '
+                                 f'{distance:.6g} m from the map, beyond the reach of the '
+                                 f'sensor (r_max={model.r_max!r} m): it cannot touch the map')
+
+    def _check_budget(self, model):
+        """Raise ReadingDropped('too_large') if a footprint of ``model`` may exceed the budget."""
+        res = self.spec.resolution
+        cells = Footprint.cells_bound(res, model.fov, model.r_max)
+        side = 2 * (int(math.ceil(model.r_max / res)) + 1) + 1
+        if cells > self.max_cells_per_reading or side > GridSpec.MAX_CELLS_A_SIDE:
+            raise ReadingDropped(
+                'too_large', f'a reading with fov={model.fov:.6g} rad and max_range='
+                f'{model.r_max:.6g} m would take up to {cells:,} cells at {res:g} m '
+                f'({side:,} a side), more than the budget of {self.max_cells_per_reading:,} '
+                f'cells per reading (or {GridSpec.MAX_CELLS_A_SIDE:,} a side): dropped')
 
     def lattice_offsets(self):
         """Sub-cell offsets a position can snap to along one axis (``[0.0]`` when exact)."""
@@ -255,6 +323,15 @@ class OccupancyMapper:
         -------
         int
             Number of cells updated (0 when the FOV misses the grid).
+
+        Raises
+        ------
+        ReadingDropped
+            ``reason='off_map'`` for a pose whose footprint cannot touch the map,
+            ``'too_large'`` for a sensor whose footprint exceeds the cell budget; the map is
+            unchanged.
+        ValueError
+            For a reading or pose that is not finite (NaN, -Inf); the map is unchanged.
 
         """
         z = float(z)

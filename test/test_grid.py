@@ -211,3 +211,68 @@ def test_cells_that_learnt_nothing_are_unknown_in_the_map():
     assert np.all(data[r > 3.0] == -1)
     assert np.all(mapper.grid.observed[fp.cells])
     assert not mapper.grid.known()[fp.cells][r > 3.0].any()
+
+
+def _boundary_log_odds():
+    """Float32 log-odds next to every rounding edge of ``rint(100 P)`` and of ``|x| >= 0.01``."""
+    edges = logit((np.arange(100) + 0.5) / 100).astype(np.float32)
+    edges = np.concatenate((edges, np.float32([0.01, -0.01, 0.0])))
+    values = [edges]
+    for steps in (1, 2, 3):
+        for direction in (np.inf, -np.inf):
+            moved = edges
+            for _ in range(steps):
+                moved = np.nextafter(moved, np.float32(direction))
+            values.append(moved)
+    return np.concatenate(values)
+
+
+def _reference_occupancy(log_odds, observed):
+    """What the map published before it was chunked: float64 over the whole map at once."""
+    p = 1.0 / (1.0 + np.exp(-log_odds.astype(float)))
+    data = np.rint(100.0 * p).astype(np.int8)
+    known = observed & (np.abs(log_odds) >= 0.01)
+    data[~known] = -1
+    return data, known, p
+
+
+@pytest.mark.parametrize('chunk', [1, 7, 1000, 1 << 18])
+def test_chunked_conversions_equal_the_whole_map_computation(monkeypatch, chunk):
+    from occgrid_ism import grid as grid_module
+    monkeypatch.setattr(grid_module, 'CHUNK_CELLS', chunk)
+    spec = GridSpec(0.05, 53, 37)
+    grid = LogOddsGrid(spec)
+    rng = np.random.default_rng(chunk)
+    boundary = _boundary_log_odds()
+    values = rng.uniform(grid.log_odds_min, grid.log_odds_max, spec.size).astype(np.float32)
+    values[:boundary.size] = boundary
+    values[-200:] = rng.uniform(-0.02, 0.02, 200)
+    order = rng.permutation(spec.size)
+    grid.log_odds[:] = values[order]
+    grid.observed[:] = rng.random(spec.size) < 0.7
+    data, known, p = _reference_occupancy(grid.log_odds, grid.observed)
+    # The boundary cells do round both ways, and the known edge cuts both ways.
+    near = grid.observed[np.argsort(order)[:boundary.size]]
+    assert near.sum() > 100
+    assert len(set(data.tolist())) > 90
+    np.testing.assert_array_equal(grid.occupancy_data(), data)
+    np.testing.assert_array_equal(grid.known(), known)
+    np.testing.assert_array_equal(grid.probability(), p.reshape(spec.height, spec.width))
+    assert grid.occupancy_data().dtype == np.int8 and grid.known().dtype == bool
+    rows = slice(5 * spec.width, 17 * spec.width)
+    np.testing.assert_array_equal(grid.occupancy_data(rows), data[rows])
+    np.testing.assert_array_equal(grid.occupancy_data(slice(3, 4)), data[3:4])
+
+
+def test_rounding_edges_in_the_test_are_edges():
+    """The boundary values straddle the edges: neighbours round to different values."""
+    edges = logit((np.arange(100) + 0.5) / 100).astype(np.float32)
+    below = np.nextafter(edges, np.float32(-np.inf))
+    above = np.nextafter(edges, np.float32(np.inf))
+    straddle = (_reference_occupancy(np.nextafter(below, np.float32(-np.inf)),
+                                     np.ones(100, bool))[0]
+                != _reference_occupancy(np.nextafter(above, np.float32(np.inf)),
+                                        np.ones(100, bool))[0])
+    assert straddle.sum() > 80
+    tiny = np.float32([np.nextafter(np.float32(0.01), np.float32(0)), np.float32(0.01)])
+    assert list(_reference_occupancy(tiny, np.ones(2, bool))[1]) == [False, True]
