@@ -11,13 +11,24 @@ A scene file (YAML) reads::
       - {type: segment, points: [[x0, y0], [x1, y1]]}
       - {type: polyline, points: [[x0, y0], [x1, y1], [x2, y2]]}
       - {type: polygon, points: [[x0, y0], [x1, y1], [x2, y2]]}
+    robot:                       # optional: the path of a mobile robot (occgrid_ism.robot)
+      waypoints: [[x0, y0], [x1, y1], ...]   # at least two, inside bounds, no repeats in a row
+      speed: 0.5                 # m/s while driving, > 0
+      turn_rate: 1.0             # rad/s while turning in place, > 0
+      loop: false                # true: the path closes back to its first waypoint
 """
 
+from dataclasses import dataclass
 import math
+import os
 
 import numpy as np
 
-__all__ = ['Scene', 'SceneError', 'load_scene']
+__all__ = ['Scene', 'SceneError', 'RobotPath', 'load_scene', 'scene_file', 'default_scene_file',
+           'ROBOT_KEYS']
+
+#: Keys of a scene's ``robot`` section (any other key is refused, naming it).
+ROBOT_KEYS = ('waypoints', 'speed', 'turn_rate', 'loop')
 
 
 class SceneError(ValueError):
@@ -47,6 +58,92 @@ def _pair(target, key, where, positive=False):
     return pair
 
 
+@dataclass(frozen=True)
+class RobotPath:
+    """
+    A robot's path through a scene: the validated ``robot`` section of a scene file.
+
+    Attributes
+    ----------
+    waypoints : tuple of tuple of float
+        ``(x, y)`` points, metres, in the scene (map) frame; the robot starts on the first.
+    speed : float
+        Driving speed, m/s.
+    turn_rate : float
+        Turning speed in place, rad/s.
+    loop : bool
+        Whether the path goes on from the last waypoint back to the first.
+
+    """
+
+    waypoints: tuple
+    speed: float
+    turn_rate: float
+    loop: bool = False
+
+
+def _positive(section, key, where):
+    value = section.get(key)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if isinstance(value, bool) or not (math.isfinite(number) and number > 0.0):
+        raise SceneError(f'{where}.{key}: must be a positive number, got {value!r}')
+    return number
+
+
+def parse_robot_path(section, bounds, where='robot'):
+    """
+    Validate a scene's ``robot`` section into a :class:`RobotPath`.
+
+    Parameters
+    ----------
+    section : dict
+        The parsed section (keys :data:`ROBOT_KEYS`).
+    bounds : tuple of float
+        ``(xmin, ymin, xmax, ymax)`` of the scene; every waypoint must lie inside.
+    where : str
+        Prefix of error messages (file and section).
+
+    Returns
+    -------
+    RobotPath
+
+    Raises
+    ------
+    SceneError
+        Naming the key: ``robot.waypoints``, ``robot.speed``, ``robot.turn_rate``,
+        ``robot.loop`` or an unknown key.
+
+    """
+    if not isinstance(section, dict):
+        raise SceneError(f'{where}: must be a mapping with keys {", ".join(ROBOT_KEYS)}')
+    unknown = sorted(str(k) for k in section if k not in ROBOT_KEYS)
+    if unknown:
+        raise SceneError(f'{where}.{unknown[0]}: unknown key; allowed: {", ".join(ROBOT_KEYS)}')
+    if 'waypoints' not in section:
+        raise SceneError(f'{where}.waypoints: missing; give at least two [x, y] points')
+    pts = _points(section['waypoints'], f'{where}.waypoints', 2)
+    xmin, ymin, xmax, ymax = bounds
+    for i, (x, y) in enumerate(pts):
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            raise SceneError(f'{where}.waypoints[{i}]: [{x:g}, {y:g}] is outside the bounds '
+                             f'{list(bounds)}')
+    loop = section.get('loop', False)
+    if not isinstance(loop, bool):
+        raise SceneError(f'{where}.loop: must be true or false, got {loop!r}')
+    legs = np.hypot(*np.diff(np.vstack([pts, pts[:1]]) if loop else pts, axis=0).T)
+    for i, length in enumerate(legs):
+        if length < 1e-6:
+            j = (i + 1) % len(pts)
+            raise SceneError(f'{where}.waypoints[{j}]: repeats waypoints[{i}]; a leg must have a '
+                             'length' + (' (loop: true closes the path itself)' if loop else ''))
+    return RobotPath(tuple((float(x), float(y)) for x, y in pts),
+                     _positive(section, 'speed', where), _positive(section, 'turn_rate', where),
+                     loop)
+
+
 class Scene:
     """
     Targets of a 2D world: line segments (outlines) and circles, plus filled regions.
@@ -57,6 +154,11 @@ class Scene:
         The parsed YAML (see the module docstring).
     source : str
         Where it came from, for error messages.
+
+    Attributes
+    ----------
+    robot : RobotPath or None
+        The scene's robot path, None without a ``robot`` section.
 
     """
 
@@ -110,6 +212,69 @@ class Scene:
         self.segments = np.array([np.concatenate(s) for s in segments]).reshape(-1, 4)
         self.circles = np.array(circles, dtype=float).reshape(-1, 3)
         self.polygons = polygons
+        robot = description.get('robot')
+        self.robot = None if robot is None else parse_robot_path(robot, self.bounds,
+                                                                 f'{source}: robot')
+
+    def near(self, point, radius, yaw=None, fov=None):
+        """
+        Return the part of the scene that rays from ``point`` can meet within ``radius``.
+
+        Every segment or circle with a point within ``radius`` of ``point`` (and, given ``yaw``
+        and ``fov``, some direction within ``fov / 2`` of ``yaw``) is kept, so that
+        :meth:`ray_distances` from ``point`` (in those directions) gives the same distance as the
+        whole scene for every ray that meets a target within ``radius``, and ``inf`` or a
+        distance beyond ``radius`` for the others. It exists because casting 2048 rays on every
+        target of a room costs ten times more than on the few a short or narrow sensor can see.
+        Filled regions are not kept: :meth:`occupancy` of the result is not meaningful.
+
+        Parameters
+        ----------
+        point : tuple of float
+            ``(x, y)``, metres.
+        radius : float
+            Metres, >= 0.
+        yaw, fov : float or None
+            Axis and full width of the directions of interest, radians; None for all.
+
+        Returns
+        -------
+        Scene
+            A shallow copy holding the kept segments and circles.
+
+        """
+        px, py = float(point[0]), float(point[1])
+        part = object.__new__(Scene)
+        part.name, part.bounds, part.polygons, part.robot = self.name, self.bounds, [], None
+        seg = self.segments
+        x0, y0, x1, y1 = seg[:, 0] - px, seg[:, 1] - py, seg[:, 2] - px, seg[:, 3] - py
+        ex, ey = x1 - x0, y1 - y0
+        length2 = np.maximum(ex * ex + ey * ey, 1e-300)
+        t = np.clip(-(x0 * ex + y0 * ey) / length2, 0.0, 1.0)
+        gap = np.hypot(x0 + t * ex, y0 + t * ey)
+        keep = gap <= radius
+        circ = self.circles
+        centre = np.hypot(circ[:, 0] - px, circ[:, 1] - py)
+        keep_circle = centre - circ[:, 2] <= radius
+        if yaw is not None and fov is not None:
+            half = float(fov) / 2.0 + 1e-9
+            # A segment not through the point is seen over the shorter arc between its ends.
+            a0 = np.arctan2(y0, x0)
+            d0 = (a0 - yaw + np.pi) % (2 * np.pi) - np.pi
+            span = (np.arctan2(y1, x1) - a0 + np.pi) % (2 * np.pi) - np.pi
+            lo, hi = np.minimum(d0, d0 + span), np.maximum(d0, d0 + span)
+            seen = np.zeros(len(seg), dtype=bool)
+            for turn in (-2 * np.pi, 0.0, 2 * np.pi):
+                seen |= (lo <= half + turn) & (hi >= -half + turn)
+            keep &= seen | (gap < 1e-9)
+            with np.errstate(invalid='ignore', divide='ignore'):
+                width = np.arcsin(np.clip(circ[:, 2] / centre, 0.0, 1.0))
+            bearing = (np.arctan2(circ[:, 1] - py, circ[:, 0] - px) - yaw + np.pi) \
+                % (2 * np.pi) - np.pi
+            keep_circle &= (np.abs(bearing) <= half + width) | (centre <= circ[:, 2] + 1e-9)
+        part.segments = seg[keep]
+        part.circles = circ[keep_circle]
+        return part
 
     def ray_distances(self, origin, angles):
         """
@@ -182,6 +347,26 @@ class Scene:
             px, py = x0 + t * ex - x, y0 + t * ey - y
             occ |= (np.abs(px) <= half) & (np.abs(py) <= half)
         return occ
+
+
+def scene_file(name):
+    """
+    Return the path of a scene file shipped with the package, e.g. ``apartment.yaml``.
+
+    The installed share directory (ament index) when the package is installed, else the
+    ``config/scenes`` folder of the source tree this module sits in.
+    """
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = get_package_share_directory('occgrid_ism')
+    except (ImportError, LookupError, OSError):  # not installed, or no ament index at all
+        share = os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir)
+    return os.path.normpath(os.path.join(share, 'config', 'scenes', name))
+
+
+def default_scene_file():
+    """Path of the packaged demo scene (the paper's two targets)."""
+    return scene_file('paper_two_targets.yaml')
 
 
 def load_scene(path):

@@ -1,10 +1,11 @@
 """Scenes, ray casting and readings sampled from the nearest-target SM."""
 
 import math
+import os
 
 import numpy as np
 from occgrid_ism.grid import GridSpec
-from occgrid_ism.scene import load_scene, Scene, SceneError
+from occgrid_ism.scene import default_scene_file, load_scene, Scene, scene_file, SceneError
 from occgrid_ism.sensor_model import SensorModel
 from occgrid_ism.simulator import nearest_targets, sample_reading
 import pytest
@@ -94,3 +95,59 @@ def test_bad_scene_files_name_the_file_and_field(tmp_path, text, needle):
     with pytest.raises(SceneError, match=needle) as info:
         load_scene(path)
     assert 'bad.yaml' in str(info.value)
+
+
+def _random_scene(rng):
+    targets = []
+    for _ in range(12):
+        kind = rng.choice(['box', 'circle', 'segment'])
+        centre = rng.uniform(-6, 6, 2).tolist()
+        if kind == 'box':
+            targets.append({'type': 'box', 'center': centre, 'size': rng.uniform(0.1, 2, 2)
+                            .tolist(), 'yaw': float(rng.uniform(-3, 3))})
+        elif kind == 'circle':
+            targets.append({'type': 'circle', 'center': centre,
+                            'radius': float(rng.uniform(0.05, 1))})
+        else:
+            targets.append({'type': 'segment', 'points': [centre, rng.uniform(-6, 6, 2)
+                                                          .tolist()]})
+    return _scene(*targets)
+
+
+def test_the_near_part_of_a_scene_casts_the_same_rays_within_its_radius():
+    rng = np.random.default_rng(4)
+    for _ in range(60):
+        scene = _random_scene(rng)
+        point = rng.uniform(-6, 6, 2)
+        radius = float(rng.uniform(0.5, 8))
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        fov = float(rng.choice([0.05, 0.4, 1.5, 3.0]))
+        for part, angles in (
+                (scene.near(point, radius), np.linspace(-math.pi, math.pi, 720)),
+                (scene.near(point, radius, yaw, fov), yaw + np.linspace(-fov / 2, fov / 2, 301))):
+            assert len(part.segments) + len(part.circles) <= \
+                len(scene.segments) + len(scene.circles)
+            full = scene.ray_distances(point, angles)
+            near = part.ray_distances(point, angles)
+            within = full <= radius
+            assert np.array_equal(near[within], full[within])
+            assert np.all(near[~within] > radius)
+        model = SensorModel(fov, 0.9, 0.02, 0.01, radius, 0.05, 0.05, radius)
+        pose = (point[0], point[1], yaw)
+        assert nearest_targets(scene.near(point, radius, yaw, fov), model, pose, 0.02) == \
+            nearest_targets(scene, model, pose, 0.02)
+
+
+def test_a_narrow_view_keeps_fewer_targets():
+    scene = _scene(*({'type': 'circle', 'center': [4 * math.cos(a), 4 * math.sin(a)],
+                      'radius': 0.2} for a in np.linspace(0, 2 * math.pi, 16, endpoint=False)))
+    assert len(scene.near((0, 0), 10).circles) == 16
+    assert len(scene.near((0, 0), 3).circles) == 0
+    assert len(scene.near((0, 0), 10, 0.0, 0.1).circles) == 1
+
+
+def test_packaged_scene_files_are_found_and_load():
+    assert os.path.basename(default_scene_file()) == 'paper_two_targets.yaml'
+    assert load_scene(default_scene_file()).robot is None
+    for name in ('apartment.yaml', 'corridor_loop.yaml'):
+        assert load_scene(scene_file(name)).robot is not None

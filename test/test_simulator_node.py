@@ -4,7 +4,7 @@ import math
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
-from occgrid_ism.nodes.ism_mapper import MAP_QOS
+from occgrid_ism.nodes.qos import MAP_QOS
 from occgrid_ism.nodes.scan_simulator import ScanSimulator
 import pytest
 from rclpy.node import Node

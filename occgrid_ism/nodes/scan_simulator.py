@@ -1,19 +1,17 @@
 """scan_simulator: a scanning nearest-target sensor against a scene, publishing Range readings."""
 
 import math
-import os
 import sys
 
-from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 import numpy as np
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
-from occgrid_ism.nodes.ism_mapper import MAP_QOS
 from occgrid_ism.nodes.parameters import declare, ParameterError
+from occgrid_ism.nodes.qos import MAP_QOS
 from occgrid_ism.nodes.spin import run_node
-from occgrid_ism.scene import load_scene, SceneError
+from occgrid_ism.scene import default_scene_file, load_scene, SceneError
 from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
 from occgrid_ism.simulator import sample_reading
 from rclpy.node import Node
@@ -23,12 +21,6 @@ from std_msgs.msg import UInt64
 
 
 PATTERNS = ('sweep', 'loop', 'back_and_forth')
-
-
-def default_scene_file():
-    """Path of the packaged demo scene."""
-    return os.path.join(get_package_share_directory('occgrid_ism'), 'config', 'scenes',
-                        'paper_two_targets.yaml')
 
 
 def scan_yaw(start_yaw, step, steps, pattern, k):
