@@ -4,6 +4,11 @@ Map quality against the scene's ground truth, and the nav2 RangeSensorLayer base
 Metrics are computed on the cells the sensor observed: ROC AUC of occupancy, Brier score,
 free-space recall (truly free cells with P < 0.5), false-occupied rate (truly free cells with
 P >= 0.65), and per target the distance from its surface to the nearest cell with P >= 0.65.
+
+:func:`navigation_metrics` scores a map the way a navigation stack reads it: cells are free,
+occupied or unknown by the thresholds of the saved map's YAML, as nav2's map_server applies
+them (occupied above ``occupied_thresh``, free below ``free_thresh``, unknown otherwise and
+wherever the map says -1).
 """
 
 import argparse
@@ -14,9 +19,16 @@ import sys
 import numpy as np
 from scipy.stats import rankdata
 
-__all__ = ['roc_auc', 'map_quality', 'target_errors', 'Nav2RangeBaseline', 'main']
+__all__ = ['roc_auc', 'map_quality', 'target_errors', 'navigation_metrics', 'near_cells',
+           'Nav2RangeBaseline', 'main', 'OCCUPIED_THRESH', 'FREE_THRESH']
 
 OCCUPIED_P = 0.65
+
+#: Trinary thresholds of a saved nav2 map: ``occupied_thresh`` as nav2's map_saver writes it,
+#: and ``free_thresh`` 0.196, the value nav2's saver writes so that an unknown pixel (205, read
+#: back as (255 - 205) / 255 = 0.196) is not read as free.
+OCCUPIED_THRESH = 0.65
+FREE_THRESH = 0.196
 
 
 def roc_auc(truth, score):
@@ -86,6 +98,92 @@ def map_quality(probability, observed, truth):
         'free_recall': float(np.mean(p[free] < 0.5)) if free.any() else math.nan,
         'false_occupied': float(np.mean(p[free] >= OCCUPIED_P)) if free.any() else math.nan,
         'observed': int(p.size),
+    }
+
+
+def near_cells(mask):
+    """
+    Cells of ``mask`` or one of their 8 neighbours (a 3 x 3 dilation; nothing wraps around).
+
+    Examples
+    --------
+    >>> near_cells(np.eye(3, dtype=bool)[:, :1]).astype(int).ravel().tolist()
+    [1, 1, 0]
+
+    """
+    mask = np.asarray(mask, dtype=bool)
+    padded = np.pad(mask, 1)
+    out = np.zeros_like(mask)
+    h, w = mask.shape
+    for dy in range(3):
+        for dx in range(3):
+            out |= padded[dy:dy + h, dx:dx + w]
+    return out
+
+
+def navigation_metrics(probability, known, truth_occupied, truth_free, scored=None,
+                       occupied_thresh=OCCUPIED_THRESH, free_thresh=FREE_THRESH):
+    """
+    Score a map as a navigation stack reads it, against a ground truth.
+
+    A cell is *marked occupied* when it is known and ``P > occupied_thresh``, *marked free* when
+    it is known and ``P < free_thresh``; any other cell (unknown, -1 in the map, or in between)
+    is neither. Truly free cells are ``truth_free & scored``, truly occupied ones
+    ``truth_occupied & scored``.
+
+    Parameters
+    ----------
+    probability : ndarray, shape (height, width)
+        Occupancy probability of the map.
+    known : ndarray of bool or None
+        Cells the map reports (the others are -1, unknown); ``None``: every cell.
+    truth_occupied, truth_free : ndarray of bool
+        The ground truth; a cell in neither is not scored.
+    scored : ndarray of bool, optional
+        The cells to score (for example those some reading saw); default every cell.
+    occupied_thresh, free_thresh : float
+        The saved map's YAML thresholds, ``0 <= free_thresh <= occupied_thresh <= 1``.
+
+    Returns
+    -------
+    dict
+        ``free_recall`` (truly free cells marked free / truly free), ``false_occupied`` (truly
+        free marked occupied / truly free), ``occupied_hit`` (truly occupied cells with a cell
+        marked occupied in their 3 x 3 neighbourhood, themselves included / truly occupied),
+        ``unsafe_free`` (truly occupied marked free / truly occupied); NaN with an empty
+        denominator. ``false_occupied_far``: the part of ``false_occupied`` more than one cell
+        from any truly occupied cell (not the smear of an obstacle's own outline).
+        ``n_free``, ``n_occupied``: the denominators.
+
+    """
+    if not 0.0 <= free_thresh <= occupied_thresh <= 1.0:
+        raise ValueError(f'thresholds must satisfy 0 <= free_thresh <= occupied_thresh <= 1, '
+                         f'got free_thresh={free_thresh!r} occupied_thresh={occupied_thresh!r}')
+    p = np.asarray(probability, dtype=float)
+    known = np.ones(p.shape, bool) if known is None else np.asarray(known, dtype=bool)
+    scored = np.ones(p.shape, bool) if scored is None else np.asarray(scored, dtype=bool)
+    for name, value in (('known', known), ('truth_occupied', truth_occupied),
+                        ('truth_free', truth_free), ('scored', scored)):
+        if np.shape(value) != p.shape:
+            raise ValueError(f'{name} has shape {np.shape(value)}, probability has {p.shape}')
+    marked_occ = known & (p > occupied_thresh)
+    marked_free = known & (p < free_thresh)
+    truth_occupied = np.asarray(truth_occupied, dtype=bool)
+    free = np.asarray(truth_free, dtype=bool) & scored
+    occ = truth_occupied & scored
+    n_free, n_occ = int(free.sum()), int(occ.sum())
+
+    def share(mask, of, n):
+        return float(np.count_nonzero(mask & of) / n) if n else math.nan
+
+    return {
+        'free_recall': share(marked_free, free, n_free),
+        'false_occupied': share(marked_occ, free, n_free),
+        'occupied_hit': share(near_cells(marked_occ), occ, n_occ),
+        'unsafe_free': share(marked_free, occ, n_occ),
+        'false_occupied_far': share(marked_occ & ~near_cells(truth_occupied), free, n_free),
+        'n_free': n_free,
+        'n_occupied': n_occ,
     }
 
 

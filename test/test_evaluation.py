@@ -3,7 +3,8 @@
 import math
 
 import numpy as np
-from occgrid_ism.evaluation import map_quality, Nav2RangeBaseline, roc_auc, target_errors
+from occgrid_ism.evaluation import map_quality, Nav2RangeBaseline, navigation_metrics
+from occgrid_ism.evaluation import near_cells, roc_auc, target_errors
 from occgrid_ism.footprint import Footprint
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.scene import Scene
@@ -69,3 +70,73 @@ def test_nav2_baseline_follows_its_published_model():
     assert np.all(phi[beyond] == 0.5)
     nav2.integrate(fp, model.fov, math.inf)           # ignored, as nav2 does by default
     assert not nav2.observed.any()
+
+
+def test_navigation_metrics_on_a_hand_made_map():
+    truth_occ = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 0]], bool)
+    truth_free = ~truth_occ
+    truth_free[2, 3] = False                                      # unknown to the truth
+    scored = np.ones((3, 4), bool)
+    scored[2, 0] = False                                          # no reading saw it
+    p = np.array([[0.9, 0.1, 0.5, 0.7],
+                  [0.15, 0.66, 0.1, 0.65],
+                  [0.1, 0.196, 0.05, 0.9]])
+    known = np.ones((3, 4), bool)
+    known[2, 2] = False                                           # -1 in the map
+    q = navigation_metrics(p, known, truth_occ, truth_free, scored,
+                           occupied_thresh=0.65, free_thresh=0.196)
+    # Truly free and scored: (0,1) (0,2) (0,3) (1,0) (1,1) (1,3) (2,1) (2,2): 8 cells.
+    # Marked free (known, P < 0.196): (0,1) and (1,0); (2,1) sits on the threshold, (2,2) is
+    # unknown. Marked occupied (P > 0.65): (0,3) and (1,1); (1,3) sits on the threshold.
+    assert q['n_free'] == 8 and q['n_occupied'] == 2
+    assert q['free_recall'] == 2 / 8
+    assert q['false_occupied'] == 2 / 8
+    # Truly occupied: (0,0) is marked itself; (1,2) is marked free but has (1,1) next to it.
+    assert q['occupied_hit'] == 1.0
+    assert q['unsafe_free'] == 1 / 2
+    # Both false occupied cells touch (1,2): (0,3) diagonally, (1,1) beside it. Neither is far.
+    assert q['false_occupied_far'] == 0.0
+    p2 = p.copy()
+    p2[2, 2] = 0.99                      # unknown in the map: still not occupied
+    p2[0, 2] = 0.99                      # next to (1,2): near
+    assert navigation_metrics(p2, known, truth_occ, truth_free, scored)['false_occupied'] == 3 / 8
+    far = np.zeros((3, 4), bool)
+    far[0, 0] = True                     # only (0,0) occupied: (0,2) (0,3) (2,3) are far
+    q2 = navigation_metrics(p2, known, far, ~far, scored)
+    assert q2['false_occupied_far'] == 3 / 10 and q2['false_occupied'] == 4 / 10
+    # Other thresholds move the cells on them; no mask means every cell known and scored.
+    q = navigation_metrics(p, known, truth_occ, truth_free, scored, 0.6, 0.2)
+    assert q['free_recall'] == 3 / 8 and q['false_occupied'] == 3 / 8
+    q = navigation_metrics(p, None, truth_occ, truth_free)
+    assert q['n_free'] == 9 and q['free_recall'] == 4 / 9          # (2,0) and (2,2) join
+
+
+def test_occupied_hit_looks_one_cell_around_and_never_wraps():
+    truth_occ = np.zeros((4, 5), bool)
+    truth_occ[1, 4] = truth_occ[3, 0] = True
+    p = np.full((4, 5), 0.5)
+    p[2, 0] = 0.9        # next to (3, 0); in flat order also right after (1, 4)
+    q = navigation_metrics(p, None, truth_occ, ~truth_occ)
+    assert q['occupied_hit'] == 0.5 and q['n_occupied'] == 2
+    p[3, 2] = 0.9        # two cells from (3, 0): no help
+    assert navigation_metrics(p, None, truth_occ, ~truth_occ)['occupied_hit'] == 0.5
+    q = navigation_metrics(p, None, np.zeros((4, 5), bool), np.zeros((4, 5), bool))
+    assert math.isnan(q['free_recall']) and math.isnan(q['occupied_hit'])
+
+
+def test_near_cells_equals_a_loop():
+    rng = np.random.default_rng(0)
+    mask = rng.random((7, 9)) < 0.1
+    expected = np.zeros_like(mask)
+    for y in range(7):
+        for x in range(9):
+            expected[y, x] = mask[max(y - 1, 0):y + 2, max(x - 1, 0):x + 2].any()
+    np.testing.assert_array_equal(near_cells(mask), expected)
+
+
+def test_navigation_metrics_refuse_bad_input():
+    z = np.zeros((2, 2), bool)
+    with pytest.raises(ValueError, match='free_thresh'):
+        navigation_metrics(np.zeros((2, 2)), None, z, z, free_thresh=0.7)
+    with pytest.raises(ValueError, match='truth_free has shape'):
+        navigation_metrics(np.zeros((2, 2)), None, z, np.zeros((3, 2), bool))
