@@ -29,6 +29,12 @@ MAX_DISC_CELLS = 2_000_000
 #: raises ReadingDropped('too_large') before any geometry.
 MAX_CELLS_PER_READING = 2_000_000
 
+#: Most footprint cells the cached views (footprints with their ISM plans, about 100 bytes a
+#: cell) hold together, beside the ``cache_size`` count: a generic sensor whose messages each
+#: give another range would otherwise keep ``cache_size`` large footprints. Fixed sensors need
+#: far less (16 segments of an M16 out to 30 m at 2 cm: 0.9 M).
+MAX_CACHED_VIEW_CELLS = 8_000_000
+
 
 class ReadingDropped(ValueError):
     """
@@ -46,11 +52,13 @@ class ReadingDropped(ValueError):
 class _View:
     """Where a reading at one pose lands: cells on the map, the plan, the marked generation."""
 
-    __slots__ = ('cells', 'on_grid', 'plan', 'generation', '_make_footprint', '_footprint')
+    __slots__ = ('cells', 'on_grid', 'plan', 'generation', '_make_footprint', '_footprint',
+                 'size')
 
     def __init__(self, cells, on_grid, plan, make_footprint):
         self.cells = cells
         self.on_grid = on_grid
+        self.size = int(cells.size if on_grid is None else on_grid.size)   # whole footprint
         self.plan = plan
         self.generation = -1
         self._make_footprint = make_footprint      # the whole footprint, built on request
@@ -145,6 +153,7 @@ class OccupancyMapper:
         self._disc_cache_size = int(disc_cache_size)
         self.max_cells_per_reading = int(max_cells_per_reading)
         self._views = OrderedDict()
+        self._view_cells = 0
         self._seen = OrderedDict()
         self._discs = OrderedDict()
 
@@ -165,12 +174,20 @@ class OccupancyMapper:
         if view is None:
             view = self._place(model, tuple(float(v) for v in pose))
             if keep or key in self._seen:
-                _remember(self._views, key, view, self._cache_size)
+                self._keep_view(key, view)
             else:
                 _remember(self._seen, key, None, self._cache_size)
         elif self._cache_size > 1:
             self._views.move_to_end(key)
         return view
+
+    def _keep_view(self, key, view):
+        """Cache a view; the oldest go while there are too many or they hold too many cells."""
+        self._views[key] = view
+        self._view_cells += view.size
+        while len(self._views) > 1 and (len(self._views) > self._cache_size
+                                        or self._view_cells > MAX_CACHED_VIEW_CELLS):
+            self._view_cells -= self._views.popitem(last=False)[1].size
 
     def _plan(self, model, footprint):
         sectors = None if self.ism == 'exact' else self.sectors

@@ -190,3 +190,27 @@ def test_a_10_m_reading_is_unaffected_by_the_budget():
     expected = np.zeros(spec.size)
     expected[(gy * 240 + gx)[on]] = np.clip(llr[on], logit(0.12), logit(0.97))
     np.testing.assert_allclose(mapper.grid.log_odds, expected, rtol=0, atol=1e-5)
+
+
+def test_cached_views_hold_a_bounded_number_of_cells(monkeypatch):
+    """A fixed generic sensor whose every message gives another range cannot fill memory."""
+    monkeypatch.setattr(mapping, 'MAX_CACHED_VIEW_CELLS', 6_000)
+    mapper = OccupancyMapper(SPEC, ism='exact', position_quantum=0.0)
+    pose = (0.0, 0.0, 0.5)
+    sizes = []
+    for k in range(12):
+        model = preset('generic').model(0.6, 0.0, 1.5 + 0.01 * k)
+        for _ in range(2):                       # kept from a pose's second reading on
+            mapper.integrate(model, pose, 1.0)
+        sizes.append(len(mapper.footprint(model, pose)))
+        held = sum(len(view.on_grid) if view.on_grid is not None else len(view.cells)
+                   for view in mapper._views.values())
+        assert held <= 6_000 or len(mapper._views) == 1
+    assert min(sizes) > 1500
+    assert 1 < len(mapper._views) < 12
+    # The newest stay, and give the same evidence as a fresh mapper's.
+    fresh = OccupancyMapper(SPEC, ism='exact', position_quantum=0.0)
+    model = preset('generic').model(0.6, 0.0, 1.5 + 0.01 * 11)
+    assert mapper.footprint(model, pose) is mapper.footprint(model, pose)
+    np.testing.assert_array_equal(mapper.cells_in_view(model, pose),
+                                  fresh.cells_in_view(model, pose))

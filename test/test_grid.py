@@ -228,7 +228,7 @@ def _boundary_log_odds():
 
 
 def _reference_occupancy(log_odds, observed):
-    """What the map published before it was chunked: float64 over the whole map at once."""
+    """Compute what the map published before chunking: float64 over the whole map at once."""
     p = 1.0 / (1.0 + np.exp(-log_odds.astype(float)))
     data = np.rint(100.0 * p).astype(np.int8)
     known = observed & (np.abs(log_odds) >= 0.01)
