@@ -34,13 +34,23 @@ class Preset:
     radiation_type: int = 1          # sensor_msgs/Range INFRARED; ULTRASOUND is 0
     sources: str = ''
 
-    def model(self, fov=None, min_range=None, max_range=None):
-        """Build the SensorModel of one segment; arguments fill fields the preset leaves open."""
-        fov = self.fov if self.fov is not None else fov
+    @property
+    def segment_fov(self):
+        """FOV of one segment, radians (None when the Range messages give it)."""
+        return None if self.fov is None else self.fov / self.segments
+
+    def model(self, segment_fov=None, min_range=None, max_range=None):
+        """
+        Build the SensorModel of one segment.
+
+        The arguments (a segment's FOV and the range limits, as a Range message carries them)
+        fill only the fields the preset leaves open.
+        """
+        fov = self.segment_fov if self.fov is not None else segment_fov
         r_min = self.min_range if self.min_range is not None else min_range
         r_max = self.max_range if self.max_range is not None else max_range
         z_max = self.z_max if self.z_max is not None else r_max
-        return SensorModel(fov / self.segments, self.pd_max, self.sigma0, self.sigma_slope, z_max,
+        return SensorModel(fov, self.pd_max, self.sigma0, self.sigma_slope, z_max,
                            self.sigma_miss, r_min, r_max)
 
     def with_overrides(self, **fields):

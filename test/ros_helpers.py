@@ -33,3 +33,16 @@ def spin_until(executor, predicate, timeout=10.0):
             return True
         executor.spin_once(timeout_sec=0.02)
     return bool(predicate())
+
+
+def assert_maps_match(actual, expected, edge_cells=3):
+    """
+    Assert two log-odds grids agree, up to a few cells on a FOV edge.
+
+    A pose that went through a quaternion (or an interpolation) differs from the test's own
+    numbers by a rounding step, which can move a cell lying exactly on the FOV's edge in or out.
+    """
+    import numpy as np
+    differ = np.abs(np.asarray(actual) - np.asarray(expected)) > 1e-5
+    assert differ.sum() <= edge_cells, f'{differ.sum()} cells differ'
+    assert (np.abs(np.asarray(expected)) > 0.01).sum() > 50 * max(differ.sum(), 1)

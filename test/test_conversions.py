@@ -1,28 +1,13 @@
-"""Message conversions: REP 117 classification, poses, OccupancyGrid; no rclpy.init."""
+"""Message conversions: poses, quaternions, OccupancyGrid; no rclpy.init."""
 
 import math
 
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Pose
 import numpy as np
 from occgrid_ism.grid import GridSpec
-from occgrid_ism.nodes.conversions import (classify_range, occupancy_grid_msg, pose_msg,
-                                           pose_xyyaw)
+from occgrid_ism.nodes.conversions import occupancy_grid_msg, planar_pose, pose_msg, pose_xyyaw
 import pytest
-
-
-@pytest.mark.parametrize('value, expected', [
-    (1.0, ('hit', 1.0)), (0.2, ('hit', 0.2)), (5.0, ('hit', 5.0)),
-    (math.inf, ('miss', None)), (-math.inf, ('drop', 'too_close')),
-    (math.nan, ('drop', 'invalid')), (0.1, ('drop', 'out_of_range')),
-    (5.01, ('drop', 'out_of_range')), (-1.0, ('drop', 'out_of_range')),
-])
-def test_classify_range_follows_rep_117(value, expected):
-    assert classify_range(value, 0.2, 5.0) == expected
-
-
-@pytest.mark.parametrize('lo, hi', [(math.nan, 5.0), (0.2, math.inf), (3.0, 1.0), (-1.0, 2.0)])
-def test_bad_limits_are_dropped(lo, hi):
-    assert classify_range(1.0, lo, hi) == ('drop', 'bad_limits')
 
 
 @pytest.mark.parametrize('yaw', [0.0, 0.5, -2.0, math.pi - 1e-9])
@@ -41,3 +26,38 @@ def test_occupancy_grid_message():
     assert msg.info.resolution == pytest.approx(0.05)
     assert (msg.info.origin.position.x, msg.info.origin.position.y) == (-1.0, 2.0)
     assert list(msg.data) == list(data)
+
+
+def _pose(x=0.0, y=0.0, q=(0.0, 0.0, 0.0, 1.0)):
+    msg = Pose()
+    msg.position.x, msg.position.y = x, y
+    msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = q
+    return msg
+
+
+def test_quaternions_are_normalised():
+    # (0, 0, 1, 1) is 90 degrees about z once normalised (116.6 degrees if taken as unit).
+    _, _, yaw = pose_xyyaw(_pose(q=(0.0, 0.0, 1.0, 1.0)))
+    assert yaw == pytest.approx(math.pi / 2)
+
+
+@pytest.mark.parametrize('q', [(0.0, 0.0, 0.0, 0.0), (0.0, 0.0, math.nan, 1.0),
+                               (math.inf, 0.0, 0.0, 1.0)])
+def test_zero_and_non_finite_quaternions_are_bad_poses(q):
+    with pytest.raises(ValueError):
+        pose_xyyaw(_pose(q=q))
+
+
+@pytest.mark.parametrize('x', [math.nan, math.inf])
+def test_non_finite_positions_are_bad_poses(x):
+    with pytest.raises(ValueError):
+        pose_xyyaw(_pose(x=x))
+
+
+def test_yaw_comes_from_the_full_rotation_of_a_tilted_frame():
+    # Yaw 0.7 then roll 0.4 about the new x axis: the x axis keeps its heading 0.7.
+    yaw, roll = 0.7, 0.4
+    cy, sy, cr, sr = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(roll / 2), math.sin(roll / 2)
+    q = (cy * sr, sy * sr, sy * cr, cy * cr)          # q_yaw * q_roll
+    x, y, got, tilt = planar_pose(_pose().position, _pose(q=q).orientation)
+    assert got == pytest.approx(yaw) and tilt == pytest.approx(roll)

@@ -10,12 +10,14 @@ from occgrid_ism.grid import GridSpec, KNOWN_LOG_ODDS
 from occgrid_ism.ism import sectoral_ism
 from occgrid_ism.map_io import load_map
 from occgrid_ism.nodes.conversions import pose_msg
-from occgrid_ism.nodes.ism_mapper import IsmMapper, MAP_QOS, ParameterError
+from occgrid_ism.nodes.ism_mapper import IsmMapper
+from occgrid_ism.nodes.parameters import ParameterError
+from occgrid_ism.nodes.qos import MAP_QOS
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
-from ros_helpers import ros_context, spin_until
+from ros_helpers import assert_maps_match, ros_context, spin_until
 from sensor_msgs.msg import Range
 from std_srvs.srv import Trigger
 
@@ -47,13 +49,14 @@ def _range(value, fov=math.radians(20), lo=0.1, hi=4.0, stamp=None):
 
 
 class _Harness:
-    def __init__(self, context, executor, params):
+    def __init__(self, context, executor, params, topic='front_range', sensor='front'):
         self.executor = executor
+        self.sensor = sensor
         self.mapper = IsmMapper(context=context, parameter_overrides=params)
         self.peer = Node('peer', context=context)
         executor.add_node(self.mapper)
         executor.add_node(self.peer)
-        self.pub = self.peer.create_publisher(Range, 'front_range', qos_profile_sensor_data)
+        self.pub = self.peer.create_publisher(Range, topic, qos_profile_sensor_data)
         self.maps = []
         self.peer.create_subscription(OccupancyGrid, 'map', self.maps.append, MAP_QOS)
         assert spin_until(executor, lambda: self.pub.get_subscription_count() > 0)
@@ -67,7 +70,7 @@ class _Harness:
                           >= fused + dropped + len(msgs))
 
     def dropped(self, reason=None):
-        d = self.mapper.stats()['sensors']['front']['dropped']
+        d = self.mapper.stats()['sensors'][self.sensor]['dropped']
         return d.get(reason, 0) if reason else sum(d.values())
 
     def latest_map(self):
@@ -177,7 +180,7 @@ def test_pose_topic_pairing(tmp_path):
         ps.header.stamp = stamp.to_msg()
         ps.pose = pose_msg(*POSE)
         pose_pub.publish(ps)
-        assert spin_until(executor, lambda: h.mapper._pose_sources['front_pose'].newest())
+        assert spin_until(executor, lambda: h.mapper.fusion.pose_topics['front_pose'].newest())
         h.send(early)                          # older than any pose: dropped
         assert h.dropped('no_pose') == 1
         h.send(_range(2.0, stamp=(stamp + rclpy_duration(0.05)).to_msg()))
@@ -188,7 +191,7 @@ def test_pose_topic_pairing(tmp_path):
         # A reading newer than every pose waits for one; when the next pose comes, the latest
         # pose at or before the reading is 0.5 s old, beyond the tolerance: dropped.
         h.pub.publish(_range(2.0, stamp=(stamp + rclpy_duration(0.5)).to_msg()))
-        assert spin_until(executor, lambda: h.mapper.sensors[0].pending, timeout=0.15)
+        assert spin_until(executor, lambda: h.mapper.fusion.waiting(), timeout=0.15)
         ps.header.stamp = (stamp + rclpy_duration(1.0)).to_msg()
         pose_pub.publish(ps)
         assert spin_until(executor, lambda: h.dropped('no_pose') == 2)
@@ -205,6 +208,11 @@ def rclpy_duration(seconds):
     ({'sensors.front.pose': [1.0, 2.0]}, 'pose'), ({'resolution': -1.0}, 'resolution'),
     ({'sensors.names': ['']}, 'sensors.names'), ({'sensors.names': []}, 'sensors.names'),
     ({'sensors.front.pd_max': 1.5}, 'pd_max'),
+    ({'sensors.front.topic': 'bad topic!'}, 'sensors.front.topic'),
+    ({'sensors.front.pose_topic': 'p'}, 'at most one'),
+    ({'sensors.front.frame': 'front_link'}, 'sensors.front.frame'),
+    ({'robot_pose_type': 'twist'}, 'robot_pose_type'),
+    ({'robot_pose_topic': '9robot'}, 'robot_pose_topic'),
 ])
 def test_bad_parameters_raise_naming_the_parameter(tmp_path, extra, needle):
     with ros_context() as (context, _):
@@ -218,7 +226,7 @@ def test_multi_segment_device_expands_to_one_sensor_per_segment(tmp_path):
         node = IsmMapper(context=context, parameter_overrides=params)
         topics = [s.topic for s in node.sensors]
         assert topics == [f'front_range/segment_{i}' for i in range(8)]
-        yaws = [s.pose_value[2] - POSE[2] for s in node.sensors]
+        yaws = [s.pose_from(s.source)[2] - POSE[2] for s in node.sensors]
         np.testing.assert_allclose(np.diff(yaws), math.radians(6.0))
         assert yaws[0] == pytest.approx(-math.radians(21.0))
         node.destroy_node()
@@ -249,3 +257,168 @@ def _check_diagnostics(harness):
     # Stamped just before sending, fused within the test's own spinning: well under 5 s.
     assert 0.0 <= float(values['latency_mean_ms']) < 5000.0
     assert float(values['latency_p99_ms']) >= float(values['latency_mean_ms'])
+
+
+def _service(harness, name):
+    client = harness.peer.create_client(Trigger, f'ism_mapper/{name}')
+    assert client.wait_for_service(timeout_sec=5.0)
+    future = client.call_async(Trigger.Request())
+    assert spin_until(harness.executor, future.done)
+    return future.result()
+
+
+def test_a_180_degree_sensor_is_fused(harness):
+    harness.send(_range(2.0, fov=float(np.float32(math.pi))))
+    assert harness.mapper.stats()['fused'] == 1 and harness.dropped() == 0
+
+
+def _pose_stamped(stamp, x, y, q):
+    ps = PoseStamped()
+    ps.header.stamp = stamp
+    ps.pose.position.x, ps.pose.position.y = x, y
+    o = ps.pose.orientation
+    o.x, o.y, o.z, o.w = q
+    return ps
+
+
+def test_poses_far_away_and_bad_quaternions_are_dropped_and_the_node_lives_on(tmp_path):
+    params = _params(tmp_path, **{'sensors.front.pose': [math.nan],
+                                  'sensors.front.pose_topic': 'front_pose'})
+    with ros_context() as (context, executor):
+        h = _Harness(context, executor, params)
+        pose_pub = h.peer.create_publisher(PoseStamped, 'front_pose', qos_profile_sensor_data)
+        assert spin_until(executor, lambda: pose_pub.get_subscription_count() > 0)
+        fusion = h.mapper.fusion
+        stamp = h.peer.get_clock().now()
+        for k, (x, q) in enumerate([(1e20, (0, 0, 0, 1)), (0.0, (0, 0, 0, 0)),
+                                    (0.0, (0, 0, math.nan, 1))]):
+            t = stamp + rclpy_duration(0.01 * k)
+            pose_pub.publish(_pose_stamped(t.to_msg(), x, 0.05, q))
+            assert spin_until(executor, lambda k=k: fusion.pose_topics['front_pose'].newest()
+                              is not None or fusion.counters.bad_pose_messages, timeout=5.0)
+            if x == 1e20:
+                h.send(_range(2.0, stamp=t.to_msg()))
+                assert h.dropped('off_map') == 1
+        assert spin_until(executor, lambda: fusion.counters.bad_pose_messages == 2)
+        assert not h.mapper.mapper.grid.observed.any(), 'nothing fused'
+        # (0, 0, 1, 1) is 90 degrees once normalised: the footprint of POSE.
+        t = stamp + rclpy_duration(0.1)
+        pose_pub.publish(_pose_stamped(t.to_msg(), POSE[0], POSE[1], (0, 0, 1, 1)))
+        assert spin_until(executor, lambda: fusion.pose_topics['front_pose'].newest() ==
+                          t.nanoseconds)
+        h.send(_range(2.0, stamp=t.to_msg()))
+        fp, _ = _expected_llr(2.0)
+        observed = np.flatnonzero(h.mapper.mapper.grid.observed)
+        np.testing.assert_array_equal(np.sort(observed), np.sort(fp.cells))
+
+
+def test_runtime_parameters_apply_or_are_refused(harness, tmp_path):
+    peer_params = harness.mapper.set_parameters([
+        Parameter('map_path', value=str(tmp_path / 'elsewhere' / 'new'))])
+    assert peer_params[0].successful
+    harness.send(_range(2.0))
+    assert _service(harness, 'save_map').success
+    assert (tmp_path / 'elsewhere' / 'new.yaml').exists(), 'the new path is used, directories made'
+    refused = harness.mapper.set_parameters([Parameter('resolution', value=0.1)])
+    assert not refused[0].successful and 'read-only' in refused[0].reason
+    assert harness.mapper.get_parameter('resolution').value == 0.05
+    out_of_range = harness.mapper.set_parameters([Parameter('publish_rate', value=-1.0)])
+    assert not out_of_range[0].successful
+    assert harness.mapper.set_parameters([Parameter('publish_rate', value=50.0)])[0].successful
+    assert harness.mapper._periodic['publish'].timer_period_ns == 20_000_000
+
+
+def test_odd_stamps_stay_out_of_the_latency_figures(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+    with ros_context() as (context, executor):
+        h = _Harness(context, executor, _params(tmp_path, diagnostics_period=3600.0))
+        reports = []
+        h.peer.create_subscription(DiagnosticArray, 'diagnostics', reports.append, 10)
+        now = h.peer.get_clock().now()
+        future = (now + rclpy_duration(30.0)).to_msg()
+        h.send(_range(2.0), _range(2.0, stamp=future), _range(2.0, stamp=now.to_msg()))
+        h.mapper.publish_diagnostics()
+        assert spin_until(executor, lambda: reports)
+        values = {kv.key: kv.value for kv in reports[-1].status[0].values}
+        assert values['readings_fused'] == '3' and values['latency_excluded'] == '2'
+        assert values['latency_samples'] == '1'
+        assert 0.0 <= float(values['latency_mean_ms']) < 5000.0
+
+
+ROBOT = (0.3, 0.2, 1.2)
+MOUNT = (0.1, -0.05, 0.3)
+
+
+def _robot_pose_msg(kind, stamp):
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    msg = {'pose_stamped': PoseStamped, 'odometry': Odometry,
+           'pose_with_covariance_stamped': PoseWithCovarianceStamped}[kind]()
+    msg.header.stamp = stamp
+    msg.header.frame_id = 'map'
+    pose = msg.pose if kind == 'pose_stamped' else msg.pose.pose
+    pose.position.x, pose.position.y = ROBOT[:2]
+    pose.orientation.z, pose.orientation.w = math.sin(ROBOT[2] / 2), math.cos(ROBOT[2] / 2)
+    return msg
+
+
+def _core_log_odds(pose, z, prior=0.05, model=None):
+    from occgrid_ism.mapping import OccupancyMapper
+    from occgrid_ism.sensors import preset
+    mapper = OccupancyMapper(GridSpec(0.05, 60, 100, -1.5, 0.0), prior=prior)
+    model = model or preset('generic').model(math.radians(20), 0.1, 4.0)
+    mapper.integrate(model, pose, z)
+    return mapper
+
+
+@pytest.mark.parametrize('declared, kind', [
+    ('pose_stamped', 'pose_stamped'), ('odometry', 'odometry'),
+    ('pose_with_covariance_stamped', 'pose_with_covariance_stamped'), ('auto', 'odometry')])
+def test_a_mounted_sensor_on_any_robot_pose_type_gives_the_same_map(tmp_path, declared, kind):
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    params = _params(tmp_path, **{'sensors.front.pose': [math.nan],
+                                  'sensors.front.mount': list(MOUNT),
+                                  'robot_pose_type': declared})
+    msg_type = {'pose_stamped': PoseStamped, 'odometry': Odometry,
+                'pose_with_covariance_stamped': PoseWithCovarianceStamped}[kind]
+    with ros_context() as (context, executor):
+        h = _Harness(context, executor, params)
+        pub = h.peer.create_publisher(msg_type, 'robot_pose', qos_profile_sensor_data)
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0)
+        stamp = h.peer.get_clock().now().to_msg()
+        pub.publish(_robot_pose_msg(kind, stamp))
+        assert spin_until(executor, lambda: h.mapper.fusion.pose_topics['robot_pose'].newest())
+        h.send(_range(2.0, stamp=stamp))
+        assert h.mapper.stats()['fused'] == 1
+        c, s = math.cos(ROBOT[2]), math.sin(ROBOT[2])
+        sensor_pose = (ROBOT[0] + c * MOUNT[0] - s * MOUNT[1],
+                       ROBOT[1] + s * MOUNT[0] + c * MOUNT[1], ROBOT[2] + MOUNT[2])
+        expected = _core_log_odds(sensor_pose, 2.0)
+        assert_maps_match(h.mapper.mapper.grid.log_odds, expected.grid.log_odds)
+        assert expected.grid.observed.sum() > 100
+
+
+def test_a_multi_segment_device_on_a_pose_topic_turns_each_segment(tmp_path):
+    from occgrid_ism.sensors import preset
+    params = _params(tmp_path, **{'sensors.front.pose': [math.nan],
+                                  'sensors.front.pose_topic': 'front_pose',
+                                  'sensors.front.preset': 'leddar_vu8_48'})
+    with ros_context() as (context, executor):
+        h = _Harness(context, executor, params, 'front_range/segment_6', 'front/segment_6')
+        pose_pub = h.peer.create_publisher(PoseStamped, 'front_pose', qos_profile_sensor_data)
+        assert spin_until(executor, lambda: pose_pub.get_subscription_count() > 0)
+        stamp = h.peer.get_clock().now().to_msg()
+        ps = PoseStamped()
+        ps.header.stamp = stamp
+        ps.pose = pose_msg(*POSE)
+        pose_pub.publish(ps)
+        assert spin_until(executor, lambda: h.mapper.fusion.pose_topics['front_pose'].newest())
+        h.send(_range(3.0, fov=math.radians(6), stamp=stamp))
+        assert h.mapper.stats()['fused'] == 1
+        # Segment 6 of 8 over 48 degrees: 6 * 6 + 3 - 24 = 15 degrees left of the device axis.
+        seg_pose = (POSE[0], POSE[1], POSE[2] + math.radians(15))
+        model = preset('leddar_vu8_48').model()
+        expected = _core_log_odds(seg_pose, 3.0, model=model)
+        assert_maps_match(h.mapper.mapper.grid.log_odds, expected.grid.log_odds)
+        assert expected.grid.observed.sum() > 50

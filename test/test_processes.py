@@ -23,7 +23,10 @@ def _exe(name):
      '      a: {pose: [0.0, 0.0, 0.0]}\n', "'position_quantum'"),
     ('ism_mapper:\n  ros__parameters:\n    executor: fast\n    sensors:\n      names: [a]\n'
      '      a: {pose: [0.0, 0.0, 0.0]}\n', "'executor'"),
-    ('ism_mapper:\n  ros__parameters:\n    sensors:\n      names: [a]\n', 'sensors.a'),
+    ('ism_mapper:\n  ros__parameters:\n    sensors:\n      names: [a]\n'
+     '      a: {pose: [0.0, 0.0]}\n', 'sensors.a.pose'),
+    ('ism_mapper:\n  ros__parameters:\n    sensors:\n      names: [a]\n'
+     '      a: {topic: "bad topic!"}\n', 'sensors.a.topic'),
 ])
 def test_bad_parameter_file_exits_1_naming_the_parameter(tmp_path, content, needle):
     params = tmp_path / 'bad.yaml'

@@ -2,7 +2,6 @@
 
 import math
 import os
-import signal
 import sys
 import time
 
@@ -12,14 +11,12 @@ import numpy as np
 from occgrid_ism.evaluation import map_quality, target_errors
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.nodes.conversions import pose_xyyaw
-from occgrid_ism.nodes.ism_mapper import MAP_QOS
-from occgrid_ism.nodes.scan_simulator import default_scene_file
+from occgrid_ism.nodes.qos import MAP_QOS
+from occgrid_ism.nodes.spin import run_node
 from occgrid_ism.render import render_map
-from occgrid_ism.scene import load_scene
-import rclpy
+from occgrid_ism.scene import default_scene_file, load_scene
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
 
@@ -46,6 +43,8 @@ class BringupMonitor(Node):
         self.save_client = self.create_client(Trigger, 'ism_mapper/save_map')
         self.map = None
         self.create_subscription(OccupancyGrid, 'map', self.on_map, MAP_QOS)
+        self._start = self._last_report = time.monotonic()
+        self._progress = (0, self._start)            # mapper's count, and when it last moved
 
     def on_map(self, msg):
         self.map = msg
@@ -59,65 +58,67 @@ class BringupMonitor(Node):
         self.map_received = self.received if self.map is not None else 0
 
     def on_pose(self, msg):
-        pose = pose_xyyaw(msg.pose)
+        try:
+            pose = pose_xyyaw(msg.pose)
+        except ValueError:
+            return
         if pose not in self.poses:
             self.poses.append(pose)
 
+    def finished(self):
+        """Report progress; return whether to stop waiting (the loop check of run_node)."""
+        now = time.monotonic()
+        if now - self._last_report > 0.5:
+            self.report()
+        if self.sent is not None and self.received >= self.sent and self.map is not None \
+                and self.map_received >= self.sent:
+            return True
+        if now - self._start > self.timeout:
+            return True
+        if self.received != self._progress[0]:
+            self._progress = (self.received, now)
+        elif self.sent is not None and now - self._progress[1] > self.stall_timeout:
+            return True                              # the sweep is over, the count stopped
+        return False
 
-def _report(node, start):
-    sent = '?' if node.sent is None else node.sent
-    sys.stderr.write(f'\r[occgrid_ism] readings sent {sent}, received by the mapper '
-                     f'{node.received} ({time.monotonic() - start:4.1f} s)')
-    sys.stderr.flush()
+    def report(self):
+        """Write the progress line."""
+        self._last_report = time.monotonic()
+        sent = '?' if self.sent is None else self.sent
+        sys.stderr.write(f'\r[occgrid_ism] readings sent {sent}, received by the mapper '
+                         f'{self.received} ({time.monotonic() - self._start:4.1f} s)')
+        sys.stderr.flush()
+
+
+def _finish(node, executor, interrupted):
+    """Save, render and score; return the exit code (0 done, 2 incomplete, 130 interrupted)."""
+    node.report()
+    sys.stderr.write('\n')
+    if interrupted:
+        return 130
+    if node.sent is None or node.received < node.sent:
+        if node.sent is not None:
+            node.get_logger().error(
+                f'the mapper received {node.received} of the {node.sent} readings sent and '
+                f'nothing more for {node.stall_timeout:.0f} s: readings were lost on the way')
+        else:
+            node.get_logger().error('timed out before the scanner finished its sweep')
+        return 2
+    if not node.save_client.wait_for_service(timeout_sec=10.0):
+        node.get_logger().error('ism_mapper/save_map is not available')
+        return 2
+    future = node.save_client.call_async(Trigger.Request())
+    executor.spin_until_future_complete(future, timeout_sec=30.0)
+    if not future.done() or not future.result().success:
+        node.get_logger().error('save_map failed')
+        return 2
+    return _summarise(node)
 
 
 def main(args=None):
     """Wait, save, render and score; exit 0 when every reading was fused and the map saved."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
-    node = BringupMonitor()
-    start = time.monotonic()
-    last = 0.0
-    try:
-        progress = (0, time.monotonic())          # mapper's count, and when it last moved
-        while not stop and time.monotonic() - start < node.timeout:
-            rclpy.spin_once(node, timeout_sec=0.05)
-            if time.monotonic() - last > 0.5:
-                _report(node, start)
-                last = time.monotonic()
-            if node.sent is not None and node.received >= node.sent and node.map is not None \
-                    and node.map_received >= node.sent:
-                break
-            if node.received != progress[0]:
-                progress = (node.received, time.monotonic())
-            elif node.sent is not None and time.monotonic() - progress[1] > node.stall_timeout:
-                break                                # the sweep is over, the count stopped
-        _report(node, start)
-        sys.stderr.write('\n')
-        if stop:
-            return 130
-        if node.sent is None or node.received < node.sent:
-            if node.sent is not None:
-                node.get_logger().error(
-                    f'the mapper received {node.received} of the {node.sent} readings sent and '
-                    f'nothing more for {node.stall_timeout:.0f} s: readings were lost on the way')
-            else:
-                node.get_logger().error('timed out before the scanner finished its sweep')
-            return 2
-        if not node.save_client.wait_for_service(timeout_sec=10.0):
-            node.get_logger().error('ism_mapper/save_map is not available')
-            return 2
-        future = node.save_client.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=30.0)
-        if not future.done() or not future.result().success:
-            node.get_logger().error('save_map failed')
-            return 2
-        return _summarise(node)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(BringupMonitor, 'bringup_monitor', args, done=BringupMonitor.finished,
+                    finish=_finish)
 
 
 def _summarise(node):

@@ -1,57 +1,45 @@
-"""Message <-> core conversions: Range readings (REP 117), poses, OccupancyGrid."""
+"""Message <-> core conversions: poses, transforms, stamps, OccupancyGrid."""
 
 from array import array
 import math
 
 from geometry_msgs.msg import Pose
 from nav_msgs.msg import OccupancyGrid
+from occgrid_ism.transforms import normalize_quaternion, Transform
 
-__all__ = ['classify_range', 'yaw_of', 'pose_xyyaw', 'occupancy_grid_msg', 'stamp_ns',
-           'DROP_REASONS']
-
-DROP_REASONS = ('too_close', 'invalid', 'out_of_range', 'bad_limits', 'bad_fov', 'no_pose',
-                'rejected')
+__all__ = ['pose_xyyaw', 'planar_pose', 'pose_msg', 'stamp_ns', 'transform_parts',
+           'occupancy_grid_msg']
 
 
-def classify_range(value, min_range, max_range):
+def transform_parts(position, orientation):
     """
-    Classify a Range reading per REP 117.
+    Return ``(translation, rotation)`` of a position and a quaternion (Pose or Transform fields).
 
-    Parameters
-    ----------
-    value, min_range, max_range : float
-        ``range``, ``min_range`` and ``max_range`` of the message.
-
-    Returns
-    -------
-    tuple
-        ``('hit', z)`` for a valid in-range value, ``('miss', None)`` for ``+Inf`` (no return
-        within range: free-space evidence), else ``('drop', reason)`` with reason
-        ``too_close`` (-Inf), ``invalid`` (NaN), ``bad_limits`` or ``out_of_range``.
-
+    The quaternion is normalised; a zero or non-finite quaternion, or a non-finite position,
+    raises ValueError.
     """
-    if not (math.isfinite(min_range) and math.isfinite(max_range)
-            and 0.0 <= min_range < max_range):
-        return 'drop', 'bad_limits'
-    if min_range <= value <= max_range:            # False for NaN and +-Inf
-        return 'hit', float(value)
-    if value == -math.inf:
-        return 'drop', 'too_close'
-    if value == math.inf:
-        return 'miss', None
-    if math.isnan(value):
-        return 'drop', 'invalid'
-    return 'drop', 'out_of_range'
+    translation = (float(position.x), float(position.y), float(position.z))
+    if not all(math.isfinite(v) for v in translation):
+        raise ValueError(f'position {translation!r} is not finite')
+    q = orientation
+    rotation = normalize_quaternion(float(q.x), float(q.y), float(q.z), float(q.w))
+    return translation, rotation
 
 
-def yaw_of(q):
-    """Yaw (rotation about z) of a geometry_msgs/Quaternion."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+def planar_pose(position, orientation):
+    """
+    ``(x, y, yaw, tilt)`` of a position and orientation, projected onto the map plane.
+
+    The yaw is that of the rotated x axis (from the full rotation, so a rolled or pitched frame
+    keeps its heading), the tilt the angle of its z axis from the vertical, radians.
+    """
+    return Transform(*transform_parts(position, orientation)).planar()
 
 
 def pose_xyyaw(pose):
-    """``(x, y, yaw)`` of a geometry_msgs/Pose."""
-    return float(pose.position.x), float(pose.position.y), yaw_of(pose.orientation)
+    """``(x, y, yaw)`` of a geometry_msgs/Pose; ValueError for a bad quaternion or position."""
+    x, y, yaw, _ = planar_pose(pose.position, pose.orientation)
+    return x, y, yaw
 
 
 def pose_msg(x, y, yaw):

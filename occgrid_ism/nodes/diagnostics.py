@@ -1,0 +1,134 @@
+"""The mapper's counters and latency figures, and their diagnostic_msgs report."""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+__all__ = ['DROP_REASONS', 'FusionCounters', 'Throttle', 'fusion_status']
+
+#: Why a reading is dropped. REP 117 and message checks: ``too_close`` (-Inf), ``invalid``
+#: (NaN), ``out_of_range``, ``bad_limits``, ``bad_fov``; poses: ``no_pose`` (no pose within
+#: ``pose_tolerance``), ``no_transform`` (no transform within ``transform_tolerance``); the
+#: core: ``off_map`` (the footprint cannot touch the map), ``too_large`` (over the cell budget
+#: of one reading), ``rejected`` (another refusal of the core); ``error`` (anything else).
+DROP_REASONS = ('too_close', 'invalid', 'out_of_range', 'bad_limits', 'bad_fov', 'no_pose',
+                'no_transform', 'off_map', 'too_large', 'rejected', 'error')
+
+#: A stamp further in the past than this is left out of the latency figures (a log replayed
+#: with its old stamps, a clock that is not this machine's).
+MAX_LATENCY_NS = 3600 * 1_000_000_000
+
+
+class Throttle:
+    """Let one message through per key and period (a throttled log)."""
+
+    def __init__(self, period_s=5.0):
+        self.period_s = float(period_s)
+        self._last = {}
+
+    def ready(self, key, now_s):
+        """Whether a message of ``key`` may be logged at time ``now_s`` (seconds)."""
+        if now_s - self._last.get(key, -math.inf) >= self.period_s:
+            self._last[key] = now_s
+            return True
+        return False
+
+
+class FusionCounters:
+    """
+    Readings received, fused and dropped (per sensor and reason), busy time and latency.
+
+    Latency is from a reading's header stamp to the end of its fusion. Readings stamped zero,
+    in the future or more than an hour ago say nothing about it: they are counted in
+    ``latency_excluded`` and left out of the figures.
+    """
+
+    def __init__(self, sensor_names):
+        self.accepted = dict.fromkeys(sensor_names, 0)
+        self.dropped = {name: dict.fromkeys(DROP_REASONS, 0) for name in sensor_names}
+        self.received = 0
+        self.fused = 0
+        self.busy_s = 0.0
+        self.bad_pose_messages = 0
+        self.bad_transforms = 0
+        self.latency_excluded = 0
+        self._latencies_ns = []
+
+    def count_fused(self, sensor_name, busy_s, stamp, now_ns):
+        """Count one fused reading of ``stamp`` (ns), fused at ``now_ns``."""
+        self.accepted[sensor_name] += 1
+        self.fused += 1
+        self.received += 1
+        self.busy_s += busy_s
+        latency = now_ns - stamp
+        if stamp <= 0 or latency < 0 or latency > MAX_LATENCY_NS:
+            self.latency_excluded += 1
+        elif len(self._latencies_ns) < 100_000:
+            self._latencies_ns.append(latency)
+
+    def count_dropped(self, sensor_name, reason):
+        """Count one dropped reading; return how many of this sensor and reason so far."""
+        counts = self.dropped[sensor_name]
+        counts[reason] += 1
+        self.received += 1
+        return counts[reason]
+
+    def drops_by_reason(self):
+        """Return the dropped readings of all sensors by reason (reasons with none left out)."""
+        totals = {}
+        for counts in self.dropped.values():
+            for reason, count in counts.items():
+                if count:
+                    totals[reason] = totals.get(reason, 0) + count
+        return totals
+
+    def take_latencies(self):
+        """Return the latencies (ns) recorded since the last call, and forget them."""
+        latencies, self._latencies_ns = self._latencies_ns, []
+        return latencies
+
+    def stats(self):
+        """Counters: fused readings, dropped by reason (all sensors), per sensor, busy time."""
+        return {
+            'fused': self.fused,
+            'dropped': self.drops_by_reason(),
+            'busy_s': self.busy_s,
+            'sensors': {name: {'accepted': self.accepted[name],
+                               'dropped': {k: v for k, v in counts.items() if v}}
+                        for name, counts in self.dropped.items()},
+        }
+
+
+def fusion_status(counters, name, hardware_id, extra=None):
+    """
+    Build the DiagnosticStatus of the counters, with the latency since the last report.
+
+    WARN while readings are dropped for want of a pose or transform, or by errors.
+    """
+    stats = counters.stats()
+    dropped = stats['dropped']
+    values = {
+        'readings_received': counters.received,
+        'readings_fused': stats['fused'],
+        'readings_dropped': sum(dropped.values()),
+        'busy_ms_per_reading': 1e3 * stats['busy_s'] / max(stats['fused'], 1),
+        'bad_pose_messages': counters.bad_pose_messages,
+        'bad_transforms': counters.bad_transforms,
+        'latency_excluded': counters.latency_excluded,
+    }
+    values.update(extra or {})
+    values.update({f'dropped_{reason}': count for reason, count in dropped.items()})
+    latencies = counters.take_latencies()
+    if latencies:
+        ordered = sorted(latencies)
+        values['latency_samples'] = len(ordered)
+        values['latency_mean_ms'] = 1e-6 * sum(ordered) / len(ordered)
+        values['latency_p99_ms'] = 1e-6 * ordered[min(len(ordered) - 1,
+                                                      int(0.99 * len(ordered)))]
+    warn = any(dropped.get(r) for r in ('no_pose', 'no_transform', 'error'))
+    return DiagnosticStatus(
+        level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+        name=name, hardware_id=hardware_id,
+        message=f'{stats["fused"]} readings fused, {sum(dropped.values())} dropped',
+        values=[KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
+                for k, v in values.items()])

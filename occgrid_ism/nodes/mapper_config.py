@@ -1,0 +1,187 @@
+"""
+The mapper's parameters: declared, validated once, and the core mapper built from them.
+
+``ism_mapper`` declares them on its node; ``map_from_bag`` reads the same parameter file through
+:class:`FileParameters`, so both start from one set of names, defaults, ranges and checks.
+"""
+
+import math
+from types import SimpleNamespace
+
+from occgrid_ism.grid import GridSpec
+from occgrid_ism.mapping import DEFAULT_PRIOR, ISM_KINDS, OccupancyMapper
+from occgrid_ism.nodes.parameters import ParameterError, validate_topic
+from occgrid_ism.nodes.pose_sources import ROBOT_POSE_TYPES
+from occgrid_ism.nodes.sensor_setup import declare_sensors
+from rclpy.parameter import Parameter
+
+__all__ = ['declare_mapper', 'build_mapper', 'FileParameters', 'EXECUTORS',
+           'RUNTIME_PARAMETERS']
+
+#: Executors the node can run on (see nodes/spin.py).
+EXECUTORS = ('single_threaded', 'events')
+
+#: Parameters a running node applies when they are set; every other one is read-only.
+RUNTIME_PARAMETERS = ('publish_rate', 'stats_period', 'diagnostics_period', 'pose_tolerance',
+                      'transform_tolerance', 'max_tilt', 'map_path', 'save_on_shutdown')
+
+
+def declare_mapper(declare):
+    """
+    Declare every mapper parameter with ``declare`` and return them, validated.
+
+    Parameters
+    ----------
+    declare : callable
+        ``declare(name, default, description, lo=None, hi=None)`` returning the value.
+
+    Returns
+    -------
+    SimpleNamespace
+        One attribute per parameter (dots in names replaced: ``sensor_names``), and
+        ``sensors``: the single-segment sensors.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what is allowed.
+
+    """
+    d = declare
+    c = SimpleNamespace()
+    c.frame_id = d('frame_id', 'map', 'Frame of the grid and of the sensor poses')
+    c.resolution = d('resolution', 0.02, 'Cell edge, metres', 0.001, 10.0)
+    c.width = d('width', 500, 'Grid width, cells', 1, 20000)
+    c.height = d('height', 500, 'Grid height, cells', 1, 20000)
+    c.origin = d('origin', [-5.0, 0.0], 'x, y of the corner of cell (0, 0), metres')
+    c.ism = d('ism', 'sectoral', f'Inverse sensor model, one of {ISM_KINDS}')
+    c.sectors = d('sectors', 3, 'Sectors B of the sectoral ISM', 1, 1024)
+    c.prior = d('prior', DEFAULT_PRIOR, 'ISM prior P(o(c)) of a cell', 1e-6, 0.999)
+    c.clamp_min = d('clamp_min', 0.12, 'Lower probability clamp of the map', 0.001, 0.499)
+    c.clamp_max = d('clamp_max', 0.97, 'Upper probability clamp of the map', 0.501, 0.999)
+    c.ring_width = d('ring_width', 0.0, 'Range bin, metres; 0 = resolution', 0.0, 10.0)
+    c.position_quantum = d('position_quantum', 0.5,
+                           'Sensor positions snap to this fraction of a cell for the footprint '
+                           'geometry: 0 (exact, slower for moving sensors) or 0.25-1', 0.0, 1.0)
+    c.publish_rate = d('publish_rate', 2.0, 'Map publications per second', 0.01, 100.0)
+    c.queue_depth = d('queue_depth', 100, 'Readings and poses each input topic holds while the '
+                      'mapper is busy (sensor-data QoS otherwise)', 1, 100_000)
+    c.stats_period = d('stats_period', 10.0, 'Seconds between counter logs', 0.1, 3600.0)
+    c.diagnostics_period = d('diagnostics_period', 1.0,
+                             'Seconds between diagnostics (counters, latency)', 0.1, 3600.0)
+    c.pose_tolerance = d('pose_tolerance', 0.1,
+                         'Largest age of a pose used for a reading, seconds', 0.0, 10.0)
+    c.transform_tolerance = d('transform_tolerance', 0.3,
+                              'Longest wait of a reading for its sensor transform in TF, '
+                              'seconds; then it is dropped (no_transform)', 0.0, 10.0)
+    c.max_tilt = d('max_tilt', 0.35, 'Tilt of a sensor frame from the map plane, radians, '
+                   'beyond which a warning is logged (once per frame)', 0.0, 3.1416)
+    c.robot_pose_topic = validate_topic('robot_pose_topic', d(
+        'robot_pose_topic', 'robot_pose', 'Pose of the robot, for sensors given a mount'))
+    c.robot_pose_type = d('robot_pose_type', 'auto',
+                          'Message type of robot_pose_topic: auto (detected from the graph) or '
+                          f'one of {sorted(ROBOT_POSE_TYPES)}')
+    c.map_path = d('map_path', 'map', 'Path, without extension, of ~/save_map files')
+    c.save_on_shutdown = d('save_on_shutdown', False, 'Save the map when stopped')
+    c.executor_kind = d('executor', 'single_threaded',
+                        f'Executor the node runs on, one of {EXECUTORS}; events (rclpy '
+                        'EventsExecutor, experimental in Jazzy) costs less per message')
+    c.sensor_names = d('sensors.names', Parameter.Type.STRING_ARRAY,
+                       'Names of the sensors; each has sensors.<name>.* parameters')
+    _validate(c)
+    c.sensors = declare_sensors(declare, c.sensor_names)
+    return c
+
+
+def _validate(c):
+    if c.ism not in ISM_KINDS:
+        raise ParameterError(f"parameter 'ism' is {c.ism!r}; allowed: {ISM_KINDS}")
+    if c.executor_kind not in EXECUTORS:
+        raise ParameterError(f"parameter 'executor' is {c.executor_kind!r}; allowed: "
+                             f'{EXECUTORS}')
+    if c.robot_pose_type not in ('auto', *ROBOT_POSE_TYPES):
+        raise ParameterError(f"parameter 'robot_pose_type' is {c.robot_pose_type!r}; "
+                             f'allowed: auto or one of {sorted(ROBOT_POSE_TYPES)}')
+    if not (c.position_quantum == 0.0 or c.position_quantum >= 0.25):
+        raise ParameterError(f"parameter 'position_quantum' is {c.position_quantum!r}; "
+                             'allowed: 0 (exact poses) or [0.25, 1] cells')
+    if len(c.origin) != 2 or not all(math.isfinite(v) for v in c.origin):
+        raise ParameterError(f"parameter 'origin' is {list(c.origin)!r}; allowed: two finite "
+                             'numbers x, y in metres')
+    if not c.clamp_min < 0.5 < c.clamp_max:
+        raise ParameterError('parameters clamp_min/clamp_max must bracket 0.5')
+    if not c.frame_id.strip('/'):
+        raise ParameterError(f"parameter 'frame_id' is {c.frame_id!r}; allowed: a non-empty "
+                             'frame id')
+    c.frame_id = c.frame_id.strip('/')
+    if not c.map_path:
+        raise ParameterError("parameter 'map_path' is empty; allowed: a path without extension")
+
+
+def build_mapper(c):
+    """Return the grid spec and the OccupancyMapper of a configuration from declare_mapper."""
+    spec = GridSpec(c.resolution, c.width, c.height, c.origin[0], c.origin[1], c.frame_id)
+    mapper = OccupancyMapper(spec, c.ism, c.sectors, c.prior, c.clamp_min, c.clamp_max,
+                             c.ring_width or None, position_quantum=c.position_quantum)
+    return spec, mapper
+
+
+class FileParameters:
+    """
+    A ``declare`` over the parameters of one node in a ROS 2 parameter file.
+
+    It applies what rclpy's declaration does for the mapper's parameters: the default for a
+    missing one, the type of the default (an integer is accepted for a float), and the
+    declared range; unknown parameters are refused, so a typo does not pass silently.
+
+    Parameters
+    ----------
+    values : dict
+        The node's ``ros__parameters``, nested as in the file.
+
+    """
+
+    def __init__(self, values):
+        self.values = dict(_flatten(values or {}))
+        self.declared = set()
+
+    def __call__(self, name, default, description, lo=None, hi=None):
+        """Return the value of ``name`` (or ``default``), checked like a declaration."""
+        self.declared.add(name)
+        if name not in self.values:
+            return None if isinstance(default, Parameter.Type) else default
+        value = self.values[name]
+        if isinstance(default, Parameter.Type):      # a typed declaration without a default
+            ok = isinstance(value, list) and all(isinstance(v, str) for v in value)
+        elif isinstance(default, bool) or isinstance(value, bool):
+            ok = isinstance(value, bool) and isinstance(default, bool)
+        elif isinstance(default, float):
+            ok = isinstance(value, (int, float))
+            value = float(value) if ok else value
+        elif isinstance(default, int):
+            ok = isinstance(value, int)
+        elif isinstance(default, str):
+            ok = isinstance(value, str)
+        else:
+            ok = isinstance(value, list) and all(
+                isinstance(v, type(default[0])) or (isinstance(default[0], float) and
+                                                    isinstance(v, int)) for v in value)
+            value = [float(v) for v in value] if ok and isinstance(default[0], float) else value
+        if not ok:
+            raise ParameterError(f'parameter {name!r} is {value!r}; allowed: a value of the '
+                                 f'type of {default!r}')
+        if lo is not None and not lo <= value <= hi:
+            raise ParameterError(f'parameter {name!r} is {value!r}; allowed: [{lo}, {hi}]')
+        return value
+
+    def unknown(self):
+        """Return the names in the file that no declaration asked for."""
+        return sorted(set(self.values) - self.declared)
+
+
+def _flatten(values, prefix=''):
+    for key, value in values.items():
+        if isinstance(value, dict):
+            yield from _flatten(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}', value

@@ -1,0 +1,171 @@
+"""The mapper's sensors from parameters: presets, overrides, pose source, segments."""
+
+import math
+import re
+
+from occgrid_ism.nodes.parameters import ParameterError, validate_topic
+from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
+
+__all__ = ['Sensor', 'declare_sensors', 'compose', 'POSE_KINDS']
+
+#: How a sensor gets its pose: a fixed ``pose``, its own ``pose_topic``, a ``mount`` on the
+#: robot whose pose comes on ``robot_pose_topic``, or its frame in TF (the default).
+POSE_KINDS = ('static', 'topic', 'mount', 'tf')
+
+
+def compose(base, offset):
+    """Pose ``offset`` (x, y, yaw) expressed in ``base``'s frame, composed into base's parent."""
+    bx, by, byaw = base
+    ox, oy, oyaw = offset
+    c, s = math.cos(byaw), math.sin(byaw)
+    return bx + c * ox - s * oy, by + s * ox + c * oy, byaw + oyaw
+
+
+class Sensor:
+    """
+    One single-segment sensor: its device, where its pose comes from, its models.
+
+    Attributes
+    ----------
+    name, topic : str
+        ``<name>`` and its Range topic (``<name>/segment_<i>`` and ``<topic>/segment_<i>`` for
+        a segment of a multi-segment device).
+    device : Preset
+        The device's preset with the parameters' overrides.
+    pose_kind : str
+        One of :data:`POSE_KINDS`.
+    source : str or tuple
+        The static pose, the pose topic, or the TF frame ('' for the message's frame id).
+    offset : tuple
+        ``(x, y, yaw)`` of the sensor on top of the pose its source gives: the mount on the
+        robot, and a segment's yaw in the device.
+
+    """
+
+    def __init__(self, name, topic, device, pose_kind, source, offset=(0.0, 0.0, 0.0)):
+        self.name = name
+        self.topic = topic
+        self.device = device
+        self.pose_kind = pose_kind
+        self.source = source
+        self.offset = tuple(offset)
+        self._models = {}
+
+    def model(self, segment_fov, min_range, max_range):
+        """Return the SensorModel of a reading's segment FOV and range limits (cached)."""
+        key = (segment_fov, min_range, max_range)
+        model = self._models.get(key)
+        if model is None:
+            model = self.device.model(segment_fov, min_range, max_range)
+            if len(self._models) >= 16:          # messages with ever-changing limits
+                self._models.clear()
+            self._models[key] = model
+        return model
+
+    def start_model(self):
+        """Return the model the preset fixes completely (FOV and range), else None."""
+        device = self.device
+        if None in (device.fov, device.min_range, device.max_range):
+            return None
+        return self.model(device.segment_fov, device.min_range, device.max_range)
+
+    def pose_from(self, base):
+        """Return the sensor's pose given the pose ``base`` its source gives."""
+        return compose(base, self.offset) if self.offset != (0.0, 0.0, 0.0) else tuple(base)
+
+
+def _pose3(name, value):
+    if len(value) != 3 or not all(math.isfinite(v) for v in value):
+        raise ParameterError(f'parameter {name!r} is {list(value)!r}; allowed: three finite '
+                             'numbers x, y, yaw')
+    return tuple(float(v) for v in value)
+
+
+def declare_sensors(declare, names):
+    """
+    Declare every ``sensors.<name>.*`` parameter and return the single-segment sensors.
+
+    Parameters
+    ----------
+    declare : callable
+        ``declare(name, default, description, lo=None, hi=None)`` returning the value (see
+        :func:`occgrid_ism.nodes.parameters.declare`).
+    names : list of str
+        The ``sensors.names`` parameter.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what is allowed.
+
+    """
+    names = list(names or [])
+    if not names:
+        raise ParameterError("parameter 'sensors.names' is empty; allowed: a list of one or "
+                             'more sensor names, each with sensors.<name>.* parameters')
+    bad = [n for n in names if not re.fullmatch(r'[A-Za-z][A-Za-z0-9_]*', n)]
+    if bad:
+        raise ParameterError(f"parameter 'sensors.names' holds {bad!r}; allowed: names of "
+                             'letters, digits and underscores, starting with a letter')
+    if len(set(names)) != len(names):
+        raise ParameterError(f"parameter 'sensors.names' repeats a name: {names!r}")
+    sensors = []
+    for name in names:
+        sensors.extend(_declare_sensor(declare, name))
+    return sensors
+
+
+def _declare_sensor(declare, name):
+    p = f'sensors.{name}.'
+    topic = validate_topic(p + 'topic', declare(
+        p + 'topic', name, 'Range topic (a segment i listens on <topic>/segment_<i>)'))
+    preset_name = declare(p + 'preset', 'generic', f'One of {sorted(PRESETS)}')
+    try:
+        base = preset(preset_name)
+    except ValueError as exc:
+        raise ParameterError(f'parameter {p}preset: {exc}') from None
+    overrides = {}
+    for field in MODEL_FIELDS:
+        value = declare(p + field, math.nan, f'Override of the preset {field}; NaN keeps it')
+        if not math.isnan(value):
+            overrides[field] = float(value)
+    segments = declare(p + 'segments', 0, 'Segments of the device; 0 keeps the preset', 0, 64)
+    if segments:
+        overrides['segments'] = int(segments)
+    pose = list(declare(p + 'pose', [math.nan], 'Static x, y, yaw in the map frame'))
+    pose_topic = declare(p + 'pose_topic', '', 'PoseStamped of the sensor in the map frame')
+    mount = list(declare(p + 'mount', [math.nan], 'x, y, yaw on the robot (robot_pose_topic)'))
+    frame = declare(p + 'frame', '', "TF frame of the sensor; '' takes each Range message's "
+                    'header.frame_id (used when no pose, pose_topic or mount is set)')
+    given = [k for k, v in (('pose', not math.isnan(pose[0])), ('pose_topic', pose_topic),
+                            ('mount', not math.isnan(mount[0]))) if v]
+    if len(given) > 1:
+        raise ParameterError(f'sensor {name!r}: set at most one of {p}pose, {p}pose_topic, '
+                             f'{p}mount (none: the pose comes from TF); got {given}')
+    if frame and given:
+        raise ParameterError(f'parameter {p}frame is {frame!r}, but {p}{given[0]} is set too; '
+                             'allowed: frame only for sensors whose pose comes from TF')
+    device = base.with_overrides(**overrides)
+    try:
+        # Fields the Range messages fill in get placeholders here.
+        r_min = device.min_range if device.min_range is not None else 0.0
+        device.model(device.segment_fov or 0.5, r_min,
+                     device.max_range if device.max_range is not None else r_min + 1.0)
+    except ValueError as exc:
+        raise ParameterError(f'sensor {name!r} ({p}*): {exc}') from None
+    if not given:
+        kind, source, offset = 'tf', frame.lstrip('/'), (0.0, 0.0, 0.0)
+    elif given[0] == 'pose':
+        kind, source, offset = 'static', _pose3(p + 'pose', pose), (0.0, 0.0, 0.0)
+    elif given[0] == 'pose_topic':
+        kind, source, offset = 'topic', validate_topic(p + 'pose_topic', pose_topic), \
+            (0.0, 0.0, 0.0)
+    else:
+        kind, source, offset = 'mount', None, _pose3(p + 'mount', mount)
+    if device.segments == 1:
+        return [Sensor(name, topic, device, kind, source, offset)]
+    if device.fov is None:
+        raise ParameterError(f'sensor {name!r}: a multi-segment device needs {p}fov')
+    return [Sensor(f'{name}/segment_{i}', f'{topic}/segment_{i}', device, kind, source,
+                   compose(offset, (0.0, 0.0, yaw)))
+            for i, yaw in enumerate(segment_yaws(device.fov, device.segments))]
