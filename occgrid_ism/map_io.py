@@ -55,16 +55,20 @@ def trinary_image(data, occupied_thresh=OCCUPIED_THRESH, free_thresh=FREE_THRESH
     """
     Pixels of published cells: 0 occupied, 254 free, 205 unknown (same shape, uint8).
 
-    ``data`` holds ``OccupancyGrid.data`` values (-1 unknown, else 0..100): occupied when
+    ``data`` holds ``OccupancyGrid.data`` values (int8: -1 unknown, else 0..100): occupied when
     ``data > 100 occupied_thresh``, free when ``0 <= data < 100 free_thresh``, as map_server
-    classifies the pixels back with the same thresholds.
+    classifies the pixels back with the same thresholds; values outside -1..100 are unknown.
     """
     occupied_thresh, free_thresh = _check_thresholds(occupied_thresh, free_thresh)
     data = np.asarray(data)
-    image = np.full(data.shape, UNKNOWN, dtype=np.uint8)
-    image[data > 100.0 * occupied_thresh] = OCCUPIED
-    image[(data >= 0) & (data < 100.0 * free_thresh)] = FREE
-    return image
+    if data.dtype != np.int8:
+        raise ValueError(f'data has dtype {data.dtype}; OccupancyGrid data is int8')
+    value = np.arange(256)                       # the int8 values as their uint8 bytes
+    value[value > 127] -= 256
+    lut = np.full(256, UNKNOWN, dtype=np.uint8)
+    lut[(value >= 0) & (value <= 100) & (value > 100.0 * occupied_thresh)] = OCCUPIED
+    lut[(value >= 0) & (value <= 100) & (value < 100.0 * free_thresh)] = FREE
+    return lut[data.view(np.uint8)]
 
 
 def _write_temp(path, chunks):
