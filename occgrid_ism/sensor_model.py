@@ -127,8 +127,8 @@ class SensorModel:
         """``log N(z; z_max, sigma_hat)``, the missed-detection term of eq 7 (float for float)."""
         if not isinstance(z, float):
             z = np.asarray(z, dtype=float)
-        return -0.5 * ((z - self.z_max) / self.sigma_miss) ** 2 - math.log(self.sigma_miss) \
-            - _LOG_SQRT_2PI
+        u = (z - self.z_max) / self.sigma_miss       # u * u: inf, not OverflowError, if huge
+        return -0.5 * u * u - math.log(self.sigma_miss) - _LOG_SQRT_2PI
 
     def log_likelihood(self, z, r, pd):
         """

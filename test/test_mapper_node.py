@@ -153,11 +153,11 @@ def test_save_map_writes_loadable_nav2_files_and_reset_clears(harness, tmp_path)
     assert meta['resolution'] == pytest.approx(0.05) and meta['mode'] == 'trinary'
     assert meta['origin'][:2] == [-1.5, 0.0]
     assert image.shape == (100, 60)
-    p = harness.mapper.mapper.probability()
-    observed = harness.mapper.mapper.grid.observed.reshape(100, 60)
-    assert np.all(image[~observed] == 205)
-    assert np.all(image[observed & (p >= 0.65)] == 0)
-    assert np.all(image[observed & (p <= 0.25)] == 254)
+    data = harness.mapper.mapper.grid.occupancy_data().reshape(100, 60)
+    assert np.all(image[data == -1] == 205)
+    assert np.all(image[data > 65] == 0)
+    assert np.all(image[(data >= 0) & (data < 19.6)] == 254)
+    assert np.all(image[(data >= 19.6) & (data <= 65)] == 205)
     assert (image == 254).sum() > 50 and (image == 0).sum() > 0
     assert not list(tmp_path.glob('.*.tmp')), 'no temporary file left behind'
 
@@ -273,6 +273,7 @@ def test_a_180_degree_sensor_is_fused(harness):
 
 
 def _pose_stamped(stamp, x, y, q):
+    """Build a PoseStamped (float quaternion components: rclpy stores an int's raw bits)."""
     ps = PoseStamped()
     ps.header.stamp = stamp
     ps.pose.position.x, ps.pose.position.y = x, y
@@ -290,8 +291,8 @@ def test_poses_far_away_and_bad_quaternions_are_dropped_and_the_node_lives_on(tm
         assert spin_until(executor, lambda: pose_pub.get_subscription_count() > 0)
         fusion = h.mapper.fusion
         stamp = h.peer.get_clock().now()
-        for k, (x, q) in enumerate([(1e20, (0, 0, 0, 1)), (0.0, (0, 0, 0, 0)),
-                                    (0.0, (0, 0, math.nan, 1))]):
+        for k, (x, q) in enumerate([(1e20, (0.0, 0.0, 0.0, 1.0)), (0.0, (0.0, 0.0, 0.0, 0.0)),
+                                    (0.0, (0.0, 0.0, math.nan, 1.0))]):
             t = stamp + rclpy_duration(0.01 * k)
             pose_pub.publish(_pose_stamped(t.to_msg(), x, 0.05, q))
             assert spin_until(executor, lambda k=k: fusion.pose_topics['front_pose'].newest()
@@ -303,7 +304,7 @@ def test_poses_far_away_and_bad_quaternions_are_dropped_and_the_node_lives_on(tm
         assert not h.mapper.mapper.grid.observed.any(), 'nothing fused'
         # (0, 0, 1, 1) is 90 degrees once normalised: the footprint of POSE.
         t = stamp + rclpy_duration(0.1)
-        pose_pub.publish(_pose_stamped(t.to_msg(), POSE[0], POSE[1], (0, 0, 1, 1)))
+        pose_pub.publish(_pose_stamped(t.to_msg(), POSE[0], POSE[1], (0.0, 0.0, 1.0, 1.0)))
         assert spin_until(executor, lambda: fusion.pose_topics['front_pose'].newest() ==
                           t.nanoseconds)
         h.send(_range(2.0, stamp=t.to_msg()))

@@ -58,3 +58,10 @@ def test_log_likelihood_is_eq_7():
 def test_bad_arguments_name_the_argument_and_value(name, value):
     with pytest.raises(ValueError, match=name):
         _model(**{name: value})
+
+
+def test_a_tiny_miss_spread_gives_no_overflow():
+    # (z - z_max) / 1e-200 squared overflows a Python float: the density is 0, not an error.
+    model = SensorModel(0.3, 0.9, 0.02, 0.01, 4.0, 1e-200, 0.05, 4.0)
+    assert model.log_miss_density(1.0) == -math.inf
+    assert math.isfinite(float(model.log_likelihood(1.0, 1.0, 0.9)))

@@ -65,5 +65,7 @@ def occupancy_grid_msg(spec, data, stamp):
     msg.info.width = spec.width
     msg.info.height = spec.height
     msg.info.origin = pose_msg(spec.origin_x, spec.origin_y, 0.0)
-    msg.data = array('b', data.tobytes())
+    values = array('b')
+    values.frombytes(memoryview(data).cast('B'))     # no intermediate copy of the map
+    msg.data = values
     return msg

@@ -6,7 +6,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
-from occgrid_ism.map_io import save_map
+from occgrid_ism.map_io import save_grid
 from occgrid_ism.nodes.conversions import occupancy_grid_msg
 from occgrid_ism.nodes.diagnostics import fusion_status
 from occgrid_ism.nodes.mapper_config import build_mapper, declare_mapper, RUNTIME_PARAMETERS
@@ -201,9 +201,7 @@ class IsmMapper(Node):
 
     def save(self):
         """Write the nav2 map_server pair; return the two paths."""
-        grid = self.mapper.grid
-        observed = grid.known().reshape(self.spec.height, self.spec.width)
-        return save_map(self.map_path, grid.probability(), observed, self.spec)
+        return save_grid(self.map_path, self.mapper.grid)
 
     def on_save_map(self, request, response):
         """Service ~/save_map: write the pair (creating missing directories)."""
