@@ -28,6 +28,8 @@
     seed: 1
     miss_as_inf: true         # REP 117: +Inf for a missed detection
     ring_width: 0.02
+    rays: 512                 # bins cast per reading; scan_simulator's 2048 costs 2-4x more
+                              # for the same detections within 1 % on both robot scenes
     map_resolution: 0.02
     wait_for_subscribers: true
     exit_after_path: false

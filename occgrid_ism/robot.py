@@ -553,11 +553,13 @@ class Robot:
         Report a missed detection as ``+inf`` (REP 117).
     drift : OdometryDrift or None
         Odometry error; None for none.
+    rays : int
+        Angular bins cast per reading (as in sample_reading; fewer are faster and coarser).
 
     """
 
     def __init__(self, scene, path, ring, rng=None, tf_rate=50.0, ring_width=0.02,
-                 miss_as_inf=True, drift=None):
+                 miss_as_inf=True, drift=None, rays=2048):
         if not ring:
             raise ValueError('ring=[] must hold at least one sensor')
         self.scene = scene
@@ -568,6 +570,9 @@ class Robot:
         self.ring_width = _finite('ring_width', ring_width, 0.0, 10.0, low_open=True)
         self.miss_as_inf = bool(miss_as_inf)
         self.drift = OdometryDrift() if drift is None else drift
+        if isinstance(rays, bool) or int(rays) != rays or not 1 <= rays <= 1 << 16:
+            raise ValueError(f'rays={rays!r} must be an integer in [1, 65536]')
+        self.rays = int(rays)
         self.duration = path.duration
 
     def odom_at(self, t):
@@ -596,7 +601,7 @@ class Robot:
         model = sensor.model
         near = self.scene.near(pose[:2], model.r_max * (1.0 + 1e-9) + 1e-9, pose[2], model.fov)
         z, detected, r_star, pd = sample_reading(near, model, pose, self.rng, self.ring_width,
-                                                 self.miss_as_inf)
+                                                 self.miss_as_inf, self.rays)
         if math.isfinite(z):
             z = min(z, model.r_max)
             if detected:

@@ -35,7 +35,7 @@ def nearest_targets(scene, model, pose, ring_width, rays=2048):
     return r_star, min(pd, model.pd_max)
 
 
-def sample_reading(scene, model, pose, rng, ring_width, miss_as_inf=False):
+def sample_reading(scene, model, pose, rng, ring_width, miss_as_inf=False, rays=2048):
     """
     Sample one reading: a detection ``N(r*, sigma(r*))`` with probability PD, else a miss.
 
@@ -53,6 +53,8 @@ def sample_reading(scene, model, pose, rng, ring_width, miss_as_inf=False):
         "Same distance" tolerance of the nearest target set, metres.
     miss_as_inf : bool
         Report a miss as ``+Inf`` (REP 117) instead of ``N(z_max, sigma_miss)``.
+    rays : int
+        Angular bins of the FOV cast to find the nearest targets (see :func:`nearest_targets`).
 
     Returns
     -------
@@ -61,7 +63,7 @@ def sample_reading(scene, model, pose, rng, ring_width, miss_as_inf=False):
 
     """
     rng = np.random.default_rng(rng)
-    r_star, pd = nearest_targets(scene, model, pose, ring_width)
+    r_star, pd = nearest_targets(scene, model, pose, ring_width, rays)
     if rng.random() < pd:
         z = r_star + float(model.sigma(r_star)) * rng.standard_normal()
         return z, True, r_star, pd

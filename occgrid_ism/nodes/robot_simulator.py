@@ -1,0 +1,289 @@
+"""robot_simulator: a mobile base with a ring of range sensors, publishing what a robot does."""
+
+import math
+import re
+import sys
+import time
+
+from geometry_msgs.msg import TransformStamped
+from nav_msgs.msg import OccupancyGrid, Odometry
+import numpy as np
+from occgrid_ism.grid import GridSpec
+from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
+from occgrid_ism.nodes.parameters import declare, ParameterError
+from occgrid_ism.nodes.qos import MAP_QOS, TF_QOS, TF_STATIC_QOS
+from occgrid_ism.nodes.spin import run_node
+from occgrid_ism.robot import (BasePose, OdometryDrift, PathFollower, ring_from_description,
+                               Robot, uniform_ring)
+from occgrid_ism.scene import load_scene, RobotPath, scene_file, SceneError
+from occgrid_ism.sensors import MODEL_FIELDS, PRESETS
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.time import Time
+from sensor_msgs.msg import Range
+from std_msgs.msg import UInt64
+from tf2_msgs.msg import TFMessage
+
+_PREFIX = re.compile(r'^([A-Za-z][A-Za-z0-9_]*/)*$')
+_FRAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+
+
+def _transform(stamp, parent, child, pose):
+    msg = TransformStamped()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, parent, child
+    p = pose_msg(*pose)
+    msg.transform.translation.x, msg.transform.translation.y = p.position.x, p.position.y
+    msg.transform.rotation = p.orientation
+    return msg
+
+
+class RobotSimulator(Node):
+    """Drive a base along a scene's path; publish Range per sensor, TF, odometry, the scene."""
+
+    def __init__(self, **kwargs):
+        super().__init__('robot_simulator', **kwargs)
+        d = self._declare
+        scene_path = d('scene_file', '', 'Scene YAML with a robot section; empty = the '
+                       'packaged apartment')
+        prefix = d('frame_prefix', '', "Prefix of the robot's frames, e.g. 'robot1/'")
+        frames = {'map': d('map_frame', 'map', 'Frame of the scene, shared by all robots'),
+                  'odom': d('odom_frame', 'odom', 'Odometry frame, after frame_prefix'),
+                  'base': d('base_frame', 'base_link', 'Base frame, after frame_prefix')}
+        names = d('sensors.names', Parameter.Type.STRING_ARRAY,
+                  'Sensors of the ring; unset = ring_count equal ring_preset sensors')
+        count = d('ring_count', 8, 'Sensors of the uniform ring (sensors.names unset)', 1, 64)
+        ring_preset = d('ring_preset', 'vl53l0x', f'Preset of the uniform ring, one of '
+                        f'{sorted(PRESETS)}')
+        radius = d('ring_radius', 0.15, 'Radius of the uniform ring, m', 0.0, 10.0)
+        ring_rate = d('ring_rate', 15.0, 'Rate of each sensor of the uniform ring, Hz', 0.01,
+                      1000.0)
+        waypoints = d('waypoints', Parameter.Type.DOUBLE_ARRAY,
+                      'x0, y0, x1, y1, ... of the path; unset = the scene robot waypoints')
+        loop = d('loop', False, 'Whether the waypoints parameter is a loop')
+        speed = d('speed', 0.0, 'Driving speed, m/s; 0 = the scene robot speed', 0.0, 100.0)
+        turn_rate = d('turn_rate', 0.0, 'Turning speed in place, rad/s; 0 = the scene robot '
+                      'turn_rate', 0.0, 100.0)
+        reverse = d('reverse', False, 'Drive the waypoints in reverse order')
+        laps = d('laps', 1, 'Laps of a looping path; 0 = for ever', 0, 100000)
+        tf_rate = d('tf_rate', 50.0, 'TF and odometry messages per simulated second', 0.1,
+                    1000.0)
+        self.time_scale = d('time_scale', 1.0, 'Simulated seconds per wall-clock second',
+                            0.01, 100.0)
+        tick_rate = d('tick_rate', 100.0, 'Wall-clock rate of the publishing loop, Hz', 1.0,
+                      1000.0)
+        scale_error = d('odom_scale_error', 0.0, 'Odometry distance error, fraction', -0.49,
+                        0.49)
+        yaw_drift = d('odom_yaw_drift', 0.0, 'Odometry heading error per metre driven, rad/m',
+                      -0.5, 0.5)
+        seed = d('seed', 0, 'Random seed', 0, 2 ** 31 - 1)
+        ring_width = d('ring_width', 0.02, '"Same distance" of the nearest targets, m', 1e-4,
+                       10.0)
+        miss_as_inf = d('miss_as_inf', True, 'Report a miss as +Inf (REP 117) instead of ~z_max')
+        rays = d('rays', 2048, 'Angular bins cast per reading (fewer: faster, coarser)', 16,
+                 65536)
+        map_resolution = d('map_resolution', 0.02, 'Cell edge of scene_map, metres', 0.001, 1.0)
+        self.wait_for_subscribers = d('wait_for_subscribers', True,
+                                      'Start driving once every range topic has a reader')
+        self.exit_after_path = d('exit_after_path', False, 'Exit once the path is driven')
+
+        if not _PREFIX.match(prefix):
+            raise ParameterError(f"parameter 'frame_prefix' is {prefix!r}; allowed: '' or names "
+                                 "of letters, digits and _ each ending in '/', e.g. 'robot1/'")
+        for key, value in frames.items():
+            if not _FRAME.match(value):
+                raise ParameterError(f"parameter '{key}_frame' is {value!r}; allowed: a letter "
+                                     'then letters, digits or _')
+        self.map_frame = frames['map']
+        self.odom_frame = prefix + frames['odom']
+        self.base_frame = prefix + frames['base']
+        try:
+            self.scene = load_scene(scene_path or scene_file('apartment.yaml'))
+        except SceneError as exc:
+            raise ParameterError(f"parameter 'scene_file': {exc}") from None
+        path = self._path(waypoints, loop, speed, turn_rate)
+        try:
+            follower = PathFollower.from_path(path, laps, reverse)
+        except ValueError as exc:
+            raise ParameterError(f"parameters 'waypoints', 'loop', 'laps': {exc}") from None
+        if names:
+            bad = [n for n in names if not _FRAME.match(n) or list(names).count(n) > 1]
+            if bad:
+                raise ParameterError(f"parameter 'sensors.names' holds {bad!r}; allowed: "
+                                     'distinct names of letters, digits and _, starting with a '
+                                     'letter')
+            descriptions = [self._sensor_description(name) for name in names]
+        else:
+            try:
+                descriptions = uniform_ring(count, ring_preset, radius, ring_rate)
+            except ValueError as exc:
+                raise ParameterError(f"parameters 'ring_*': {exc}") from None
+        try:
+            self.ring = ring_from_description(descriptions)
+        except ValueError as exc:
+            where = 'ring_preset' if not names else 'sensors'
+            raise ParameterError(f'parameter {where!r}: {exc}') from None
+        for sensor in self.ring:
+            if prefix + sensor.name in (self.map_frame, self.odom_frame, self.base_frame):
+                raise ParameterError(f"parameter 'sensors.names': {sensor.name!r} is also the "
+                                     'name of the map, odom or base frame')
+        try:
+            drift = OdometryDrift(scale_error, yaw_drift)
+        except ValueError as exc:
+            raise ParameterError(f"parameters 'odom_*': {exc}") from None
+        self.robot = Robot(self.scene, follower, self.ring, np.random.default_rng(seed), tf_rate,
+                           ring_width, miss_as_inf, drift, rays)
+        self.events = self.robot.events()
+        self.pending = next(self.events, None)
+        self.tf_period = 1.0 / tf_rate
+        self.sent = 0
+        self.done = False
+        self.start_wall = None          # time.monotonic() at the path's start
+        self.start_stamp = None         # nanoseconds of the ROS time at the path's start
+        self.final = None               # last base pose, held after the path
+        self.next_hold = 0.0
+
+        self.range_pubs, self.templates = {}, {}
+        self.models = {sensor.name: sensor.model for sensor in self.ring}
+        for sensor in self.ring:
+            segments = len(sensor.offsets)
+            for segment in range(segments):
+                topic = f'{sensor.name}/range' + (f'/segment_{segment}' if segments > 1 else '')
+                self.range_pubs[sensor.name, segment] = self.create_publisher(
+                    Range, topic, qos_profile_sensor_data)
+            msg = Range()
+            msg.header.frame_id = prefix + sensor.name
+            msg.radiation_type = sensor.device.radiation_type
+            msg.field_of_view = float(sensor.model.fov)
+            msg.min_range = float(sensor.model.r_min)
+            msg.max_range = float(sensor.model.r_max)
+            self.templates[sensor.name] = msg
+        self.tf_pub = self.create_publisher(TFMessage, '/tf', TF_QOS)
+        self.tf_static_pub = self.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
+        self.odom_pub = self.create_publisher(Odometry, 'odom', 10)
+        self.map_pub = self.create_publisher(OccupancyGrid, 'scene_map', MAP_QOS)
+        self.done_pub = self.create_publisher(UInt64, '~/path_done', MAP_QOS)
+
+        now = self.get_clock().now().to_msg()
+        self.tf_static_pub.publish(TFMessage(transforms=[
+            _transform(now, self.base_frame, prefix + s.name, s.mount) for s in self.ring]))
+        xmin, ymin, xmax, ymax = self.scene.bounds
+        spec = GridSpec(map_resolution, max(1, round((xmax - xmin) / map_resolution)),
+                        max(1, round((ymax - ymin) / map_resolution)), xmin, ymin,
+                        self.map_frame)
+        truth = self.scene.occupancy(spec).reshape(-1)
+        self.map_pub.publish(occupancy_grid_msg(spec, np.where(truth, 100, 0).astype(np.int8),
+                                                now))
+        self.create_timer(1.0 / tick_rate, self.tick)
+        wall = follower.duration / self.time_scale
+        self.get_logger().info(
+            f'scene {self.scene.name!r}, {len(self.ring)} sensors, {len(path.waypoints)} '
+            f'waypoints{" (loop)" if path.loop else ""}, path {follower.duration:.1f} s '
+            f'simulated ({wall:.1f} s at time_scale {self.time_scale:g}), frames '
+            f'{self.map_frame} -> {self.odom_frame} -> {self.base_frame}')
+
+    def _declare(self, name, default, description, lo=None, hi=None):
+        return declare(self, name, default, description, lo, hi)
+
+    def _path(self, waypoints, loop, speed, turn_rate):
+        """Return the scene's robot path with the parameters' overrides."""
+        scene_path = self.scene.robot
+        if waypoints:
+            values = list(waypoints)
+            if len(values) < 4 or len(values) % 2:
+                raise ParameterError(f"parameter 'waypoints' is {values!r}; allowed: x0, y0, "
+                                     'x1, y1, ... (two waypoints or more)')
+            pts = tuple(zip(values[::2], values[1::2]))
+        elif scene_path is None:
+            raise ParameterError(f"parameter 'scene_file': {self.scene.name!r} has no robot "
+                                 "section; give one, or the parameter 'waypoints'")
+        else:
+            pts, loop = scene_path.waypoints, scene_path.loop
+        speed = speed or (scene_path.speed if scene_path else 0.5)
+        turn_rate = turn_rate or (scene_path.turn_rate if scene_path else 1.0)
+        return RobotPath(pts, speed, turn_rate, loop)
+
+    def _sensor_description(self, name):
+        p = f'sensors.{name}.'
+        description = {
+            'name': name,
+            'preset': self._declare(p + 'preset', 'vl53l0x', f'One of {sorted(PRESETS)}'),
+            'mount': list(self._declare(p + 'mount', [0.0, 0.0, 0.0],
+                                        'x, y, yaw on the base, m and rad')),
+            'rate': self._declare(p + 'rate', 10.0, 'Firings per second', 0.01, 1000.0),
+            'phase': self._declare(p + 'phase', 0.0, 'Time of the first firing, s, in '
+                                   '[0, 1 / rate)', 0.0, 100.0),
+        }
+        for field in MODEL_FIELDS:
+            value = self._declare(p + field, math.nan, f'Override of the preset {field}; NaN '
+                                  'keeps it')
+            if not math.isnan(value):
+                description[field] = value
+        return description
+
+    def _stamp(self, t):
+        return Time(nanoseconds=self.start_stamp + round(t * 1e9)).to_msg()
+
+    def tick(self):
+        """Timer: publish every event whose simulated time has come."""
+        if self.start_wall is None:
+            if self.wait_for_subscribers and \
+                    min(p.get_subscription_count() for p in self.range_pubs.values()) == 0:
+                return
+            self.start_wall = time.monotonic()
+            self.start_stamp = self.get_clock().now().nanoseconds
+        now = (time.monotonic() - self.start_wall) * self.time_scale
+        while self.pending is not None and self.pending.stamp <= now:
+            event, self.pending = self.pending, next(self.events, None)
+            if isinstance(event, BasePose):
+                self._publish_base(event)
+                self.final = event
+            else:
+                self._publish_reading(event)
+        if self.pending is None:
+            if not self.done:
+                self.done = True
+                self.next_hold = self.final.stamp + self.tf_period
+                self.done_pub.publish(UInt64(data=self.sent))
+                self.get_logger().info(f'path done: {self.sent} readings published')
+            while self.next_hold <= now:            # the robot stands still, TF goes on
+                f = self.final
+                self._publish_base(BasePose(self.next_hold, f.pose, f.odom))
+                self.next_hold += self.tf_period
+
+    def _publish_base(self, event):
+        stamp = self._stamp(event.stamp)
+        self.tf_pub.publish(TFMessage(transforms=[
+            _transform(stamp, self.map_frame, self.odom_frame, event.map_to_odom),
+            _transform(stamp, self.odom_frame, self.base_frame, event.odom)]))
+        odom = Odometry()
+        odom.header.stamp, odom.header.frame_id = stamp, self.odom_frame
+        odom.child_frame_id = self.base_frame
+        odom.pose.pose = pose_msg(*event.odom)
+        odom.twist.twist.linear.x = float(event.linear)
+        odom.twist.twist.angular.z = float(event.angular)
+        self.odom_pub.publish(odom)
+
+    def _publish_reading(self, reading):
+        template = self.templates[reading.sensor]
+        msg = Range()
+        msg.header.stamp = self._stamp(reading.stamp)
+        msg.header.frame_id = template.header.frame_id
+        msg.radiation_type = template.radiation_type
+        msg.field_of_view = template.field_of_view
+        msg.min_range, msg.max_range = template.min_range, template.max_range
+        sigma = self.models[reading.sensor].sigma(min(reading.z, template.max_range))
+        msg.variance = float(sigma) ** 2
+        msg.range = float(reading.z)
+        self.range_pubs[reading.sensor, reading.segment].publish(msg)
+        self.sent += 1
+
+
+def main(args=None):
+    """Run robot_simulator; exit 0 after the path (exit_after_path) or on SIGINT/SIGTERM."""
+    return run_node(RobotSimulator, 'robot_simulator', args,
+                    done=lambda node: node.done and node.exit_after_path)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
