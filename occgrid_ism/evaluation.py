@@ -152,7 +152,9 @@ def navigation_metrics(probability, known, truth_occupied, truth_free, scored=No
         marked occupied in their 3 x 3 neighbourhood, themselves included / truly occupied),
         ``unsafe_free`` (truly occupied marked free / truly occupied); NaN with an empty
         denominator. ``false_occupied_far``: the part of ``false_occupied`` more than one cell
-        from any truly occupied cell (not the smear of an obstacle's own outline).
+        from any truly occupied cell (not the smear of an obstacle's own outline);
+        ``unsafe_free_alone``: the part of ``unsafe_free`` with no cell marked occupied within
+        one cell (an obstacle the map misses, not one it places a cell off).
         ``n_free``, ``n_occupied``: the denominators.
 
     """
@@ -172,6 +174,7 @@ def navigation_metrics(probability, known, truth_occupied, truth_free, scored=No
     free = np.asarray(truth_free, dtype=bool) & scored
     occ = truth_occupied & scored
     n_free, n_occ = int(free.sum()), int(occ.sum())
+    near_marked = near_cells(marked_occ)
 
     def share(mask, of, n):
         return float(np.count_nonzero(mask & of) / n) if n else math.nan
@@ -179,9 +182,10 @@ def navigation_metrics(probability, known, truth_occupied, truth_free, scored=No
     return {
         'free_recall': share(marked_free, free, n_free),
         'false_occupied': share(marked_occ, free, n_free),
-        'occupied_hit': share(near_cells(marked_occ), occ, n_occ),
+        'occupied_hit': share(near_marked, occ, n_occ),
         'unsafe_free': share(marked_free, occ, n_occ),
         'false_occupied_far': share(marked_occ & ~near_cells(truth_occupied), free, n_free),
+        'unsafe_free_alone': share(marked_free & ~near_marked, occ, n_occ),
         'n_free': n_free,
         'n_occupied': n_occ,
     }

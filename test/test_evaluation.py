@@ -94,6 +94,12 @@ def test_navigation_metrics_on_a_hand_made_map():
     # Truly occupied: (0,0) is marked itself; (1,2) is marked free but has (1,1) next to it.
     assert q['occupied_hit'] == 1.0
     assert q['unsafe_free'] == 1 / 2
+    # (1,2) is marked free, but (1,1) next to it is marked occupied: not alone.
+    assert q['unsafe_free_alone'] == 0.0
+    p3 = p.copy()
+    p3[1, 1] = p3[0, 3] = p3[2, 3] = 0.5          # no marked cell left around (1,2)
+    q3 = navigation_metrics(p3, known, truth_occ, truth_free, scored)
+    assert q3['unsafe_free'] == q3['unsafe_free_alone'] == 1 / 2 and q3['occupied_hit'] == 1 / 2
     # Both false occupied cells touch (1,2): (0,3) diagonally, (1,1) beside it. Neither is far.
     assert q['false_occupied_far'] == 0.0
     p2 = p.copy()
