@@ -17,18 +17,13 @@ import math
 import sys
 
 import numpy as np
+from occgrid_ism.map_io import FREE_THRESH, OCCUPIED_THRESH
 from scipy.stats import rankdata
 
 __all__ = ['roc_auc', 'map_quality', 'target_errors', 'navigation_metrics', 'near_cells',
            'Nav2RangeBaseline', 'main', 'OCCUPIED_THRESH', 'FREE_THRESH']
 
 OCCUPIED_P = 0.65
-
-#: Trinary thresholds of a saved nav2 map: ``occupied_thresh`` as nav2's map_saver writes it,
-#: and ``free_thresh`` 0.196, the value nav2's saver writes so that an unknown pixel (205, read
-#: back as (255 - 205) / 255 = 0.196) is not read as free.
-OCCUPIED_THRESH = 0.65
-FREE_THRESH = 0.196
 
 
 def roc_auc(truth, score):
@@ -142,7 +137,8 @@ def navigation_metrics(probability, known, truth_occupied, truth_free, scored=No
     scored : ndarray of bool, optional
         The cells to score (for example those some reading saw); default every cell.
     occupied_thresh, free_thresh : float
-        The saved map's YAML thresholds, ``0 <= free_thresh <= occupied_thresh <= 1``.
+        The saved map's YAML thresholds, ``0 <= free_thresh <= occupied_thresh <= 1``; by
+        default those :mod:`occgrid_ism.map_io` writes.
 
     Returns
     -------
