@@ -27,10 +27,11 @@
     odom_yaw_drift: 0.0
     seed: 1
     miss_as_inf: true         # REP 117: +Inf for a missed detection
-    ring_width: 0.02
-    rays: 512                 # bins cast per reading; scan_simulator's 2048 costs 2-4x more
-                              # for the same detections within 1 % on both robot scenes
-    map_resolution: 0.02
+    ring_width: 0.05          # "same distance" of the nearest targets: the mapper's 5 cm
+                              # cells of config/robot.yaml (scan_simulator uses its 2 cm)
+    rays: 512                 # bins cast per reading: half the time of scan_simulator's
+                              # 2048, detections within 0.1 % of its on both robot scenes
+    map_resolution: 0.05      # scene_map, the ground truth, on the mapper's cells
     wait_for_subscribers: true
     exit_after_path: false
     sensors:

@@ -85,7 +85,7 @@ class RobotSimulator(Node):
         map_resolution = d('map_resolution', 0.02, 'Cell edge of scene_map, metres', 0.001, 1.0)
         self.wait_for_subscribers = d('wait_for_subscribers', True,
                                       'Start driving once every range topic has a reader')
-        self.exit_after_path = d('exit_after_path', False, 'Exit once the path is driven')
+        self.exit_after_path = d('exit_after_path', False, 'Exit 1 s after the path is driven')
 
         if not _PREFIX.match(prefix):
             raise ParameterError(f"parameter 'frame_prefix' is {prefix!r}; allowed: '' or names "
@@ -142,6 +142,7 @@ class RobotSimulator(Node):
         self.start_stamp = None         # nanoseconds of the ROS time at the path's start
         self.final = None               # last base pose, held after the path
         self.next_hold = 0.0
+        self.done_wall = None           # time.monotonic() when the path ended
 
         self.range_pubs, self.templates = {}, {}
         self.models = {sensor.name: sensor.model for sensor in self.ring}
@@ -243,6 +244,7 @@ class RobotSimulator(Node):
         if self.pending is None:
             if not self.done:
                 self.done = True
+                self.done_wall = time.monotonic()
                 self.next_hold = self.final.stamp + self.tf_period
                 self.done_pub.publish(UInt64(data=self.sent))
                 self.get_logger().info(f'path done: {self.sent} readings published')
@@ -250,6 +252,10 @@ class RobotSimulator(Node):
                 f = self.final
                 self._publish_base(BasePose(self.next_hold, f.pose, f.odom))
                 self.next_hold += self.tf_period
+
+    def finished(self, grace=1.0):
+        """Whether the path ended ``grace`` wall seconds ago: the last messages went out."""
+        return self.done and time.monotonic() - self.done_wall >= grace
 
     def _publish_base(self, event):
         stamp = self._stamp(event.stamp)
@@ -282,7 +288,7 @@ class RobotSimulator(Node):
 def main(args=None):
     """Run robot_simulator; exit 0 after the path (exit_after_path) or on SIGINT/SIGTERM."""
     return run_node(RobotSimulator, 'robot_simulator', args,
-                    done=lambda node: node.done and node.exit_after_path)
+                    done=lambda node: node.exit_after_path and node.finished())
 
 
 if __name__ == '__main__':
