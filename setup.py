@@ -27,6 +27,7 @@ setup(
         'console_scripts': [
             'ism_mapper = occgrid_ism.nodes.ism_mapper:main',
             'scan_simulator = occgrid_ism.nodes.scan_simulator:main',
+            'robot_simulator = occgrid_ism.nodes.robot_simulator:main',
             'evaluate_map = occgrid_ism.evaluation:main',
             'bringup_monitor = occgrid_ism.nodes.bringup_monitor:main',
         ],

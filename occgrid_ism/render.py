@@ -10,8 +10,14 @@ from occgrid_ism.map_io import atomic_write
 __all__ = ['render_map']
 
 
-def render_map(path, probability, observed, spec, scene=None, poses=(), fov=None, r_max=None):
-    """Write a PNG of the fused map (grey, unknown mid-grey), target outlines and FOVs."""
+def render_map(path, probability, observed, spec, scene=None, poses=(), fov=None, r_max=None,
+               robot_path=None):
+    """
+    Write a PNG of the fused map (grey, unknown mid-grey), target outlines and FOVs.
+
+    ``poses`` are sensor poses drawn with their FOV edges; ``robot_path``, poses ``(x, y,
+    yaw)`` of a robot, is drawn as a line.
+    """
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot as plt
@@ -35,6 +41,9 @@ def render_map(path, probability, observed, spec, scene=None, poses=(), fov=None
                 ax.plot([x, x + r_max * math.cos(edge)], [y, y + r_max * math.sin(edge)],
                         color='tab:blue', lw=0.4, alpha=0.5)
         ax.plot([x], [y], marker='^', color='tab:blue')
+    if robot_path is not None and len(robot_path):
+        xy = np.asarray([(x, y) for x, y, _ in robot_path])
+        ax.plot(xy[:, 0], xy[:, 1], color='tab:blue', lw=1.0, label='robot path')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.set_title('Fused occupancy (black = occupied, white = free); red: true targets')

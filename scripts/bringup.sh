@@ -1,19 +1,28 @@
 #!/usr/bin/env bash
-# Bring up ism_mapper and scan_simulator on the built-in demo (the paper's two-target sweep),
-# wait until every reading is fused, save out/map.{pgm,yaml,png}, print a summary and stop.
+# Bring up ism_mapper and a simulator, wait until every reading is fused, save
+# out/map.{pgm,yaml,png}, print a quality summary and stop. By default: scan_simulator on the
+# built-in demo (the paper's two-target sweep). With --robot: robot_simulator driving a ring of
+# sensors through a scene (default the apartment), the mapper taking every pose from TF.
 #
 #   ./scripts/bringup.sh [--live] [--scene FILE] [--ism sectoral|exact] [--sectors B] [--prior P]
 #                        [--steps N] [--sweeps N] [--out DIR]
+#                        [--robot [--ring FILE] [--mapper-params FILE] [--time-scale S]]
 #
-# --live keeps both nodes running until Ctrl-C. Map files go to DIR (default out/), node logs to
-# DIR/log/. Exit code: 0 done, 2 the map could not be completed, 130 interrupted, 1 bad usage
-# or set-up failure.
+# --live keeps the nodes running until Ctrl-C. --ring: robot_simulator parameters (default
+# config/robot_simulator.yaml), --mapper-params: ism_mapper parameters for it (default
+# config/robot.yaml; the grid follows the scene's bounds). Map files go to DIR (default out/),
+# node logs to DIR/log/. Exit code: 0 done, 2 the map could not be completed, 130 interrupted,
+# 1 bad usage or set-up failure.
 set -euo pipefail
-usage() { sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; }
-live=0; scene=''; mapper_args=(); out=out
+usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
+live=0; scene=''; mapper_args=(); out=out; robot=0; ring=''; robot_params=''; time_scale=''
 while [ $# -gt 0 ]; do
   case "$1" in
     --live) live=1 ;;
+    --robot) robot=1 ;;
+    --ring) ring="$(realpath "$2")"; shift ;;
+    --mapper-params) robot_params="$(realpath "$2")"; shift ;;
+    --time-scale) time_scale="$2"; shift ;;
     --scene) scene="$(realpath "$2")"; shift ;;
     --ism) mapper_args+=(-p "ism:=$2"); shift ;;
     --sectors) mapper_args+=(-p "sectors:=$2"); shift ;;
@@ -36,8 +45,32 @@ mapper_args+=(-p "map_path:=$out/map")
 share="$(python3 -c 'from ament_index_python.packages import get_package_share_directory as s; print(s("occgrid_ism"))')"
 sim_args=()
 [ -n "$scene" ] && sim_args+=(-p "scene_file:=$scene")
-[ -n "${sim_steps:-}" ] && sim_args+=(-p "steps:=$sim_steps")
-[ -n "${sim_sweeps:-}" ] && sim_args+=(-p "sweeps:=$sim_sweeps")
+if [ "$robot" = 1 ]; then
+  simulator=robot_simulator
+  sim_params="${ring:-$share/config/robot_simulator.yaml}"
+  mapper_params="${robot_params:-$share/config/robot.yaml}"
+  scene="${scene:-$share/config/scenes/apartment.yaml}"
+  # The grid covers the scene's bounds, at the resolution of the mapper's parameter file.
+  read -r grid_origin grid_width grid_height < <(python3 - "$scene" "$mapper_params" <<'PY'
+import math, sys, yaml
+from occgrid_ism.scene import load_scene
+x0, y0, x1, y1 = load_scene(sys.argv[1]).bounds
+with open(sys.argv[2]) as f:
+    res = yaml.safe_load(f)['ism_mapper']['ros__parameters'].get('resolution', 0.02)
+print(f'[{x0},{y0}]', math.ceil((x1 - x0) / res), math.ceil((y1 - y0) / res))
+PY
+  )
+  mapper_args+=(-p "origin:=$grid_origin" -p "width:=$grid_width" -p "height:=$grid_height")
+  [ -n "$time_scale" ] && sim_args+=(-p "time_scale:=$time_scale")
+  [ "$live" = 1 ] && sim_args+=(-p laps:=0)
+else
+  simulator=scan_simulator
+  sim_params="$share/config/scan_simulator.yaml"
+  mapper_params="$share/config/mapper.yaml"
+  [ -n "${sim_steps:-}" ] && sim_args+=(-p "steps:=$sim_steps")
+  [ -n "${sim_sweeps:-}" ] && sim_args+=(-p "sweeps:=$sim_sweeps")
+  [ "$live" = 1 ] && sim_args+=(-p pattern:=loop)
+fi
 
 pids=()
 stop_nodes() {
@@ -54,22 +87,20 @@ interrupted() { echo; echo "[occgrid_ism] interrupted: stopping both nodes" >&2;
 trap interrupted INT TERM
 trap stop_nodes EXIT
 
-echo "[occgrid_ism] starting ism_mapper and scan_simulator (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $logs/)" >&2
-(occgrid_ism_exec ism_mapper --ros-args --params-file "$share/config/mapper.yaml" \
+echo "[occgrid_ism] starting ism_mapper and $simulator (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $logs/)" >&2
+(occgrid_ism_exec ism_mapper --ros-args --params-file "$mapper_params" \
    ${mapper_args[@]+"${mapper_args[@]}"}) >"$logs/ism_mapper.txt" 2>&1 &
 pids+=($!)
-if [ "$live" = 1 ]; then
-  sim_args+=(-p pattern:=loop)
-else
+if [ "$live" != 1 ]; then
   # The monitor must be listening before the first reading goes out.
-  monitor_args=(-p "out_dir:=$out")
+  monitor_args=(-p "out_dir:=$out" -p "mode:=$([ "$robot" = 1 ] && echo robot || echo sweep)")
   [ -n "$scene" ] && monitor_args+=(-p "scene_file:=$scene")
   (occgrid_ism_exec bringup_monitor --ros-args "${monitor_args[@]}") &
   monitor=$!
 fi
 sleep 1
-(occgrid_ism_exec scan_simulator --ros-args --params-file "$share/config/scan_simulator.yaml" \
-   ${sim_args[@]+"${sim_args[@]}"}) >"$logs/scan_simulator.txt" 2>&1 &
+(occgrid_ism_exec "$simulator" --ros-args --params-file "$sim_params" \
+   ${sim_args[@]+"${sim_args[@]}"}) >"$logs/$simulator.txt" 2>&1 &
 pids+=($!)
 
 if [ "$live" = 1 ]; then

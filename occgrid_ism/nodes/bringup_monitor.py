@@ -6,19 +6,24 @@ import sys
 import time
 
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
-from occgrid_ism.evaluation import map_quality, target_errors
+from occgrid_ism.evaluation import map_quality, navigation_metrics, near_cells, target_errors
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.nodes.conversions import pose_xyyaw
+from occgrid_ism.nodes.parameters import ParameterError
 from occgrid_ism.nodes.qos import MAP_QOS
 from occgrid_ism.nodes.spin import run_node
 from occgrid_ism.render import render_map
-from occgrid_ism.scene import default_scene_file, load_scene
+from occgrid_ism.scene import default_scene_file, load_scene, scene_file
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
+
+
+#: What the bring-up runs: the paper's sweep (scan_simulator) or a robot (robot_simulator).
+MODES = ('sweep', 'robot')
 
 
 class BringupMonitor(Node):
@@ -26,7 +31,11 @@ class BringupMonitor(Node):
 
     def __init__(self, **kwargs):
         super().__init__('bringup_monitor', **kwargs)
-        self.scene_file = self.declare_parameter('scene_file', '').value or default_scene_file()
+        self.mode = self.declare_parameter('mode', 'sweep').value
+        if self.mode not in MODES:
+            raise ParameterError(f"parameter 'mode' is {self.mode!r}; allowed: {MODES}")
+        self.scene_file = self.declare_parameter('scene_file', '').value or (
+            scene_file('apartment.yaml') if self.mode == 'robot' else default_scene_file())
         self.timeout = self.declare_parameter('timeout', 120.0).value
         # Seconds without a new reading at the mapper, after the sweep, before giving up.
         self.stall_timeout = self.declare_parameter('stall_timeout', 10.0).value
@@ -35,11 +44,16 @@ class BringupMonitor(Node):
         self.received = 0
         self.map_received = 0
         self.poses = []
-        self.create_subscription(UInt64, 'scan_simulator/sweep_done', self.on_done, MAP_QOS)
+        if self.mode == 'robot':
+            # The robot's path, from its odometry (map -> odom is the identity without drift).
+            self.create_subscription(UInt64, 'robot_simulator/path_done', self.on_done, MAP_QOS)
+            self.create_subscription(Odometry, 'odom', self.on_pose, 50)
+        else:
+            self.create_subscription(UInt64, 'scan_simulator/sweep_done', self.on_done, MAP_QOS)
+            self.create_subscription(PoseStamped, 'sensor_pose', self.on_pose,
+                                     qos_profile_sensor_data)
         self.create_subscription(UInt64, 'ism_mapper/readings_received', self.on_received,
                                  MAP_QOS)
-        self.create_subscription(PoseStamped, 'sensor_pose', self.on_pose,
-                                 qos_profile_sensor_data)
         self.save_client = self.create_client(Trigger, 'ism_mapper/save_map')
         self.map = None
         self.create_subscription(OccupancyGrid, 'map', self.on_map, MAP_QOS)
@@ -50,6 +64,8 @@ class BringupMonitor(Node):
         self.map = msg
 
     def on_done(self, msg):
+        if self.sent is None:                      # the stall clock starts with the end
+            self._progress = (self.received, time.monotonic())
         self.sent = msg.data
 
     def on_received(self, msg):
@@ -59,7 +75,7 @@ class BringupMonitor(Node):
 
     def on_pose(self, msg):
         try:
-            pose = pose_xyyaw(msg.pose)
+            pose = pose_xyyaw(msg.pose.pose if self.mode == 'robot' else msg.pose)
         except ValueError:
             return
         if pose not in self.poses:
@@ -122,7 +138,6 @@ def main(args=None):
 
 
 def _summarise(node):
-    yaml_path = os.path.join(node.out_dir, 'map.yaml')
     info = node.map.info
     spec = GridSpec(info.resolution, info.width, info.height, info.origin.position.x,
                     info.origin.position.y)
@@ -130,17 +145,57 @@ def _summarise(node):
     observed = data >= 0
     probability = np.where(observed, data / 100.0, 0.5)
     scene = load_scene(node.scene_file)
-    quality = map_quality(probability, observed, scene.occupancy(spec))
-    errors = target_errors(probability, spec, scene)
+    truth = scene.occupancy(spec)
     png = os.path.join(node.out_dir, 'map.png')
-    render_map(png, probability, observed, spec, scene, node.poses, math.radians(15), 10.0)
     print(f'readings fused: {node.received} of {node.sent}')
-    print(f'map quality on {quality["observed"]} known cells (not -1): AUC {quality["auc"]:.3f}, '
-          f'Brier {quality["brier"]:.3f}, free recall {quality["free_recall"]:.3f}, '
-          f'false occupied {quality["false_occupied"]:.4f}')
-    print('target errors (m): ' + ', '.join(f'{e:.3f}' for e in errors))
-    print(f'files: {yaml_path} {os.path.join(node.out_dir, "map.pgm")} {png}')
+    if node.mode == 'robot':
+        render_map(png, probability, observed, spec, scene, robot_path=node.poses)
+        summary = robot_map_summary(probability, observed, truth, spec, node.poses)
+        print(f'robot map on {summary["known"]} known cells: walls found within 2 cells '
+              f'{summary["walls_found"]:.3f} (of {summary["walls_in_view"]} wall cells in '
+              f'view), unsafe free {summary["unsafe_free"]:.4f}, path free '
+              f'{summary["path_free"]:.3f}, free recall {summary["free_recall"]:.3f}, false '
+              f'occupied {summary["false_occupied"]:.4f}')
+    else:
+        render_map(png, probability, observed, spec, scene, node.poses, math.radians(15), 10.0)
+        quality = map_quality(probability, observed, truth)
+        errors = target_errors(probability, spec, scene)
+        print(f'map quality on {quality["observed"]} known cells (not -1): AUC '
+              f'{quality["auc"]:.3f}, Brier {quality["brier"]:.3f}, free recall '
+              f'{quality["free_recall"]:.3f}, false occupied {quality["false_occupied"]:.4f}')
+        print('target errors (m): ' + ', '.join(f'{e:.3f}' for e in errors))
+    print(f'files: {os.path.join(node.out_dir, "map.yaml")} '
+          f'{os.path.join(node.out_dir, "map.pgm")} {png}')
     return 0
+
+
+def robot_map_summary(probability, known, truth, spec, path):
+    """
+    Score a robot's map as a navigation stack reads it (the saved map's thresholds).
+
+    ``walls_found``: of the truly occupied cells next to a known, truly free cell (the faces of
+    walls and furniture on the side the sensors mapped), the share with a cell marked occupied
+    within two cells.
+    ``unsafe_free``: truly occupied known cells marked free, over the truly occupied known
+    cells. ``path_free``: cells the robot drove through marked free. ``free_recall`` and
+    ``false_occupied`` over the truly free known cells (navigation_metrics).
+    """
+    nav = navigation_metrics(probability, known, truth, ~truth, scored=known)
+    marked_occupied = known & (probability > 0.65)
+    in_view = truth & near_cells(known & ~truth)
+    found = in_view & near_cells(near_cells(marked_occupied))
+    on_path = np.zeros(truth.shape, dtype=bool)
+    for x, y, _ in path:
+        ix = int((x - spec.origin_x) / spec.resolution)
+        iy = int((y - spec.origin_y) / spec.resolution)
+        if 0 <= ix < spec.width and 0 <= iy < spec.height:
+            on_path[iy, ix] = True
+    path_free = (known & (probability < 0.196) & on_path).sum() / max(on_path.sum(), 1)
+    return {'known': int(known.sum()),
+            'walls_in_view': int(in_view.sum()),
+            'walls_found': float(found.sum() / max(in_view.sum(), 1)),
+            'unsafe_free': nav['unsafe_free'], 'path_free': float(path_free),
+            'free_recall': nav['free_recall'], 'false_occupied': nav['false_occupied']}
 
 
 if __name__ == '__main__':
