@@ -60,8 +60,9 @@ METHODS = ('exact', 'B1', 'B3', 'nav2')
 class Case:
     """One log (or the simulated scene) on one grid, with its ground truth."""
 
-    def __init__(self, name, scans, spec, truth_occupied, truth_free, note=''):
+    def __init__(self, name, scans, spec, truth_occupied, truth_free, note='', hits=None):
         self.name = name
+        self.hits = hits                     # laser hits per cell (a log's truth), or None
         self.scans = scans
         self.spec = spec
         self.truth_occupied = truth_occupied
@@ -85,20 +86,20 @@ def grid_around(poses, resolution, margin):
 
 
 def laser_truth(scans, spec, truth_range):
-    """Count every beam of the log; return ``(occupied, free)`` by TRUTH_DEFAULTS."""
+    """Count every beam of the log; return ``(occupied, free, hits)`` by TRUTH_DEFAULTS."""
     counts = LaserCounts(spec, truth_range)
     for scan in scans:
         counts.add_scan(scan.pose, scan.angles, scan.ranges)
-    return counts.truth()
+    return counts.truth() + (counts.hits.reshape(spec.height, spec.width),)
 
 
 def log_case(path, resolution, stride, truth_range):
     """Read a CARMEN log; the truth uses every scan, the sensors every ``stride``-th."""
     log = read_carmen(path)
     spec = grid_around([s.pose for s in log.scans], resolution, truth_range + 0.5)
-    occ, free = laser_truth(log.scans, spec, truth_range)
+    occ, free, hits = laser_truth(log.scans, spec, truth_range)
     name = os.path.basename(path).split('.')[0]
-    return Case(name, log.scans[::stride], spec, occ, free, f'{len(log.scans)} scans')
+    return Case(name, log.scans[::stride], spec, occ, free, f'{len(log.scans)} scans', hits)
 
 
 def path_poses(waypoints, step):
@@ -149,8 +150,8 @@ def sim_case(resolution, truth_range, seed=0, pose_sigma=0.02, scene_truth=True)
     if scene_truth:
         occ = scene.occupancy(spec)
         return Case(name, scans, spec, occ, ~occ, 'scene truth')
-    occ, free = laser_truth(scans, spec, truth_range)
-    return Case(name + ' laser truth', scans, spec, occ, free, 'laser truth')
+    occ, free, hits = laser_truth(scans, spec, truth_range)
+    return Case(name + ' laser truth', scans, spec, occ, free, 'laser truth', hits)
 
 
 def sensor_model(name, fov_deg, r_max):
@@ -265,6 +266,13 @@ def diagnose(case, probability, known, seen, thresholds):
     print('  false occupied by distance to the nearest true obstacle (cells): ' +
           ', '.join(f'{lab}: {c / total:.0%}' for lab, c in zip(labels, counts[1:])),
           file=sys.stderr)
+    if case.hits is not None:
+        far = false_occ & (distance > 10.5)
+        open_free = free & seen & (distance > 10.5)
+        hit_far = np.mean(case.hits[far] > 0) if far.any() else math.nan
+        hit_open = np.mean(case.hits[open_free] > 0)
+        print(f'  of those > 10 cells away, {hit_far:.1%} were ever hit by the laser (scored '
+              f'free cells as far away: {hit_open:.1%})', file=sys.stderr)
 
 
 def row(cells):
