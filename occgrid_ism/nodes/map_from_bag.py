@@ -1,0 +1,570 @@
+"""
+map_from_bag: the map ``ism_mapper`` would have made of a recorded rosbag2 bag.
+
+The bag (sqlite3 or mcap) is read with the ``rosbags`` library; the parameter file is the one
+``ism_mapper`` takes, read through the same declaration (:func:`declare_mapper`), so the
+sensors, pose sources and grid are the node's. Every message goes to the node's own per-reading
+path (:class:`~occgrid_ism.nodes.range_fusion.RangeFusion`) in the bag's order, with its log
+time as the time it arrived: readings wait for their poses and transforms, and give up, as they
+did live. The nav2 map pair (and a PNG) is written as the node's ``~/save_map`` writes it::
+
+    ros2 run occgrid_ism map_from_bag BAG --params-file config/mapper.yaml [--out PATH] [--png]
+
+Exit codes: 0 when the map is written; 1 for a parameter the mapper refuses (named, as the
+node exits 1); 2 for input it cannot map (a missing or damaged bag, a topic the parameters
+need that the bag lacks or carries another type on, a TF sensor without /tf or /tf_static in
+the bag, no reading fused at all) and output it cannot write.
+"""
+
+import argparse
+from pathlib import Path
+import re
+import sys
+import time
+
+from occgrid_ism.map_io import save_map
+from occgrid_ism.nodes.mapper_config import build_mapper, declare_mapper, FileParameters
+from occgrid_ism.nodes.parameters import ParameterError
+from occgrid_ism.nodes.pose_sources import ROBOT_POSE_TYPES
+from occgrid_ism.nodes.range_fusion import RangeFusion
+from rclpy.expand_topic_name import expand_topic_name
+import yaml
+
+__all__ = ['BagInputError', 'load_parameters', 'read_config', 'TopicNames', 'map_bag',
+           'save_outputs', 'summary', 'main']
+
+RANGE_TYPE = 'sensor_msgs/msg/Range'
+POSE_STAMPED_TYPE = ROBOT_POSE_TYPES['pose_stamped']
+TF_TYPE = 'tf2_msgs/msg/TFMessage'
+
+#: Parameters every rclpy node declares, which a mapper's parameter file may set.
+NODE_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+#: Time past the bag's last log time of the final expiry: beyond any wait (the pose and
+#: transform tolerances are at most 10 s), so every reading still waiting gets its last try.
+FINAL_WAIT_NS = 11_000_000_000
+
+#: ``--ros-args`` options understood (the subset ``ros2 run`` and launch files pass a node).
+_ROS_ARGS_WITH_VALUE = {'--params-file', '-p', '--param', '-r', '--remap', '--log-level',
+                        '--enclave', '-e'}
+
+
+class BagInputError(Exception):
+    """Input (or output) the tool cannot map; the one-line message names it (exit code 2)."""
+
+
+def _one_line(exc):
+    text = ' '.join(str(exc).split())
+    return text or type(exc).__name__
+
+
+# -- parameters -------------------------------------------------------------------------------
+
+def _flatten(values, prefix=''):
+    for key, value in values.items():
+        if isinstance(value, dict):
+            yield from _flatten(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}', value
+
+
+def _join(namespace, node):
+    return f'{namespace.rstrip("/")}/{node}'
+
+
+def _section_matches(key, fqn):
+    """
+    Whether parameter-file section ``key`` applies to the node ``fqn`` (``/ns/name``).
+
+    As rcl: a key without a leading slash is absolute (``ism_mapper`` is ``/ism_mapper``),
+    ``*`` stands for one name token or part of one, ``**`` for any number of tokens.
+    """
+    pattern = ''
+    for token in key.strip('/').split('/'):
+        if token == '**':
+            pattern += '(/[^/]+)*'
+        else:
+            pattern += '/' + re.escape(token).replace(r'\*', '[^/]*')
+    return re.fullmatch(pattern, fqn) is not None
+
+
+def load_parameters(files, overrides=(), node='ism_mapper', namespace='/'):
+    """
+    Return the flat parameters of one node from ROS 2 parameter files and overrides.
+
+    Parameters
+    ----------
+    files : list of str
+        Parameter files, applied in order; in each, every section naming the node (its name,
+        ``/ns/name``, or a wildcard such as ``/**``) applies in the order of the file.
+    overrides : list of str
+        ``NAME:=VALUE`` (VALUE in YAML, as ``-p`` of ``--ros-args``), applied after the files.
+    node, namespace : str
+        The node whose sections apply.
+
+    Returns
+    -------
+    dict
+        ``{dotted name: value}``.
+
+    Raises
+    ------
+    BagInputError
+        For a file that cannot be read or is not YAML.
+    ParameterError
+        For a file without a section of the node, or a malformed override.
+
+    """
+    fqn = _join(namespace, node)
+    values = {}
+    sections = []
+    matched = False
+    for path in files:
+        try:
+            with open(path) as f:
+                content = yaml.safe_load(f)
+        except OSError as exc:
+            raise BagInputError(f'parameter file {path}: cannot be read ({exc.strerror})') \
+                from None
+        except yaml.YAMLError as exc:
+            raise BagInputError(f'parameter file {path}: not valid YAML ({_one_line(exc)})') \
+                from None
+        if content is None:
+            content = {}
+        if not isinstance(content, dict):
+            raise ParameterError(f'parameter file {path}: expected node names, each with '
+                                 'ros__parameters')
+        for key, section in content.items():
+            sections.append(str(key))
+            if not _section_matches(str(key), fqn):
+                continue
+            parameters = section.get('ros__parameters') if isinstance(section, dict) else None
+            if not isinstance(parameters, dict):
+                raise ParameterError(f'parameter file {path}: section {key!r} has no '
+                                     'ros__parameters mapping')
+            matched = True
+            values.update(_flatten(parameters))
+    if files and not matched:
+        raise ParameterError(f'parameter file(s) {", ".join(files)}: no section for node {fqn} '
+                             f'(sections: {", ".join(sections) or "none"}); see --node')
+    for item in overrides:
+        name, sep, text = item.partition(':=')
+        try:
+            value = yaml.safe_load(text) if sep and name else None
+        except yaml.YAMLError:
+            value = None
+        if value is None:
+            raise ParameterError(f'parameter override {item!r}: expected NAME:=VALUE')
+        values[name] = value
+    return values
+
+
+def read_config(values):
+    """
+    Declare the mapper's parameters over ``values`` and return the configuration.
+
+    Raises ParameterError naming a refused parameter, or listing the names no mapper parameter
+    has (``use_sim_time`` and rclpy's other node parameters are allowed).
+    """
+    declare = FileParameters(values)
+    try:
+        config = declare_mapper(declare)
+    except ParameterError as exc:
+        # A sensor's own parameters are declared last: only the others can be told unknown.
+        unknown = [n for n in declare.unknown() if n not in NODE_PARAMETERS
+                   and not (n.startswith('sensors.') and n.count('.') > 1)]
+        hint = f' (unknown parameters: {", ".join(unknown)})' if unknown else ''
+        raise ParameterError(f'{exc}{hint}') from None
+    unknown = [n for n in declare.unknown() if n not in NODE_PARAMETERS]
+    if unknown:
+        raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}: the mapper declares '
+                             'no parameter of that name')
+    return config
+
+
+# -- topics -----------------------------------------------------------------------------------
+
+class TopicNames:
+    """
+    Topic names as the node resolves them: in its namespace, then through remapping rules.
+
+    Parameters
+    ----------
+    node, namespace : str
+        The node's name and namespace (``/`` or ``/a/b``).
+    remaps : list of str
+        ``FROM:=TO`` rules, both sides expanded in the node's namespace.
+
+    """
+
+    def __init__(self, node='ism_mapper', namespace='/', remaps=()):
+        self.node = node
+        self.namespace = '/' + namespace.strip('/')
+        self.remaps = {}
+        for rule in remaps:
+            source, sep, target = rule.partition(':=')
+            if not sep or not source or not target:
+                raise ParameterError(f'remapping {rule!r}: expected FROM:=TO')
+            self.remaps[self._expand(source, rule)] = self._expand(target, rule)
+
+    def _expand(self, name, what):
+        try:
+            return expand_topic_name(name, self.node, self.namespace)
+        except Exception as exc:  # noqa: B902 - rclpy's InvalidTopicNameException and others
+            raise ParameterError(f'{what}: not a valid topic name ({_one_line(exc)})') from None
+
+    def resolve(self, name):
+        """Return the absolute topic name the node would subscribe to for ``name``."""
+        expanded = self._expand(name, f'topic {name!r}')
+        return self.remaps.get(expanded, expanded)
+
+
+def _listing(bag_types):
+    names = sorted(bag_types)
+    more = f', ... ({len(names)} in all)' if len(names) > 12 else ''
+    return ', '.join(names[:12]) + more if names else 'none'
+
+
+def _require(bag_types, topic, wanted, who):
+    """Check that ``topic`` is in the bag with one of the ``wanted`` types; return its types."""
+    types = bag_types.get(topic)
+    if not types:
+        raise BagInputError(f'{who}: topic {topic} is not in the bag (its topics: '
+                            f'{_listing(bag_types)})')
+    wrong = sorted(types - set(wanted))
+    if wrong:
+        raise BagInputError(f'{who}: topic {topic} carries {", ".join(wrong)}; expected '
+                            f'{" or ".join(wanted)}')
+    return types
+
+
+def _routes(bag_types, config, fusion, names):
+    """
+    Map each topic the node would subscribe to onto the fusion inputs its messages feed.
+
+    The same choices as the node's subscriptions: every sensor's Range topic; each pose topic
+    (PoseStamped; the robot pose, for mounted sensors, of its given type or of the one type the
+    bag carries); ``/tf`` and ``/tf_static`` when a sensor takes its pose from TF.
+    """
+    routes = {}
+    for sensor in fusion.sensors:
+        topic = names.resolve(sensor.topic)
+        _require(bag_types, topic, [RANGE_TYPE], f'sensor {sensor.name}')
+        routes.setdefault(topic, []).append(
+            lambda msg, now, s=sensor: fusion.on_range(s, msg, now))
+    kinds = {s.pose_kind for s in fusion.sensors}
+    for key in fusion.pose_topics:
+        topic = names.resolve(key)
+        if key == config.robot_pose_topic and 'mount' in kinds:
+            auto = config.robot_pose_type == 'auto'
+            wanted = list(ROBOT_POSE_TYPES.values()) if auto else \
+                [ROBOT_POSE_TYPES[config.robot_pose_type]]
+            types = _require(bag_types, topic, wanted, 'robot pose (robot_pose_topic)')
+            if len(types) > 1:
+                raise BagInputError(f'robot pose (robot_pose_topic): topic {topic} carries '
+                                    f'{", ".join(sorted(types))}; set robot_pose_type')
+        else:
+            users = [s.name for s in fusion.sensors if s.source == key]
+            _require(bag_types, topic, [POSE_STAMPED_TYPE],
+                     f'pose_topic of sensor {", ".join(users)}')
+        routes.setdefault(topic, []).append(lambda msg, now, k=key: fusion.on_pose(k, msg, now))
+    if 'tf' in kinds:
+        tf_topics = {names.resolve('/tf'): False, names.resolve('/tf_static'): True}
+        present = {t: static for t, static in tf_topics.items() if t in bag_types}
+        if not present:
+            users = [s.name for s in fusion.sensors if s.pose_kind == 'tf']
+            raise BagInputError(f'sensor {", ".join(users)} takes its pose from TF, but the bag '
+                                f'has neither {" nor ".join(tf_topics)} (its topics: '
+                                f'{_listing(bag_types)})')
+        for topic, static in present.items():
+            _require(bag_types, topic, [TF_TYPE], 'TF')
+            routes.setdefault(topic, []).append(
+                lambda msg, now, st=static: fusion.on_tf(msg, now, static=st))
+    return routes
+
+
+# -- the bag ----------------------------------------------------------------------------------
+
+def _open_bag(path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import get_typestore, Stores
+    bag = Path(path)
+    if not bag.exists():
+        raise BagInputError(f'{path}: no such bag (file or directory)')
+    if bag.is_dir() and not (bag / 'metadata.yaml').exists():
+        raise BagInputError(f'{path}: not a rosbag2 bag (a directory without metadata.yaml)')
+    try:
+        reader = AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+        reader.open()
+    except Exception as exc:  # noqa: B902 - each storage fails in its own way
+        raise BagInputError(f'{path}: not a readable rosbag2 bag ({_one_line(exc)})') from None
+    return reader
+
+
+def _messages(reader, connections, path):
+    """Yield the reader's messages; a storage error becomes a BagInputError naming the bag."""
+    iterator = iter(reader.messages(connections=connections))
+    while True:
+        try:
+            item = next(iterator)
+        except StopIteration:
+            return
+        except Exception as exc:  # noqa: B902 - sqlite3, mcap and decompression errors
+            raise BagInputError(f'{path}: the bag is damaged ({_one_line(exc)})') from None
+        yield item
+
+
+def _progress(total, enabled):
+    from tqdm import tqdm
+    return tqdm(total=total, unit='msg', unit_scale=True, file=sys.stderr, mininterval=0.5,
+                disable=not enabled, dynamic_ncols=True, desc='map_from_bag')
+
+
+def _log_to_stderr(level, text):
+    from tqdm import tqdm
+    tqdm.write(f'[{level}] {text}', file=sys.stderr)
+
+
+def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
+    """
+    Feed a bag's messages to a fresh mapper of ``config``, as the node would have received them.
+
+    Messages go in the bag's order (log time), each with its log time as ``now``: readings
+    wait for poses and transforms and expire by the same tolerances as in the node; before
+    each message the waiting readings are expired at its log time (the node checks every
+    50 ms), and once the bag is over every reading still waiting gets its last try.
+
+    Parameters
+    ----------
+    path : str
+        The bag: its directory, or one ``.db3`` or ``.mcap`` file.
+    config : SimpleNamespace
+        From :func:`read_config`.
+    names : TopicNames, optional
+        How the node resolved topic names (default: root namespace, no remapping).
+    progress : bool
+        Show a progress bar on stderr.
+    log : callable
+        ``log(level, text)`` for the fusion's warnings.
+
+    Returns
+    -------
+    SimpleNamespace
+        ``spec``, ``mapper``, ``fusion``, ``messages`` (read per topic), ``seconds``,
+        ``frames`` (frame ids of each TF sensor's readings).
+
+    Raises
+    ------
+    BagInputError
+        For a missing or damaged bag, or a topic missing or of another type.
+
+    """
+    from types import SimpleNamespace
+    names = names or TopicNames()
+    spec, mapper = build_mapper(config)
+    fusion = RangeFusion(mapper, config.sensors, config.frame_id, config.robot_pose_topic,
+                         config.pose_tolerance, config.transform_tolerance, config.max_tilt,
+                         log)
+    reader = _open_bag(path)
+    start = time.perf_counter()
+    messages = {}
+    frames = {s.name: set() for s in config.sensors if s.pose_kind == 'tf'}
+    try:
+        bag_types = {}
+        for connection in reader.connections:
+            bag_types.setdefault(connection.topic, set()).add(connection.msgtype)
+        routes = _routes(bag_types, config, fusion, names)
+        connections = [c for c in reader.connections if c.topic in routes]
+        tf_sensors = {names.resolve(s.topic): s.name for s in config.sensors
+                      if s.pose_kind == 'tf' and not s.source}
+        last = None
+        with _progress(sum(c.msgcount for c in connections), progress) as bar:
+            for connection, log_time, raw in _messages(reader, connections, path):
+                if last is not None and log_time > last and fusion.waiting():
+                    fusion.expire(log_time)
+                last = log_time if last is None else max(last, log_time)
+                try:
+                    msg = reader.deserialize(raw, connection.msgtype)
+                except Exception as exc:  # noqa: B902 - any decoding failure
+                    raise BagInputError(f'{path}: a {connection.msgtype} message on '
+                                        f'{connection.topic} at log time {log_time * 1e-9:.3f} '
+                                        f'cannot be decoded ({_one_line(exc)})') from None
+                if connection.topic in tf_sensors:
+                    frames[tf_sensors[connection.topic]].add(msg.header.frame_id)
+                for route in routes[connection.topic]:
+                    route(msg, log_time)
+                messages[connection.topic] = messages.get(connection.topic, 0) + 1
+                bar.update()
+        if last is not None:
+            fusion.expire(last + FINAL_WAIT_NS)
+    finally:
+        reader.close()
+    for sensor in config.sensors:
+        if sensor.pose_kind == 'tf' and sensor.source:
+            frames[sensor.name].add(sensor.source)
+    return SimpleNamespace(spec=spec, mapper=mapper, fusion=fusion, messages=messages,
+                           seconds=time.perf_counter() - start, frames=frames)
+
+
+def _empty_sensors(result):
+    """Warnings for the sensors that fused nothing, saying what they lacked."""
+    stats = result.fusion.counters.stats()
+    known = result.fusion.tf.buffer.frames()
+    lines = []
+    for name, counts in stats['sensors'].items():
+        dropped = sum(counts['dropped'].values())
+        if counts['accepted'] or not dropped:
+            continue
+        reasons = ', '.join(f'{r} {n}' for r, n in counts['dropped'].items())
+        line = f'sensor {name}: none of its {dropped} reading(s) fused ({reasons})'
+        if counts['dropped'].get('no_transform') and name in result.frames:
+            wanted = ', '.join(repr(f) for f in sorted(result.frames[name])) or "''"
+            line += (f"; the bag's TF has no transform from {result.fusion.tf.map_frame!r} to "
+                     f'{wanted} (its frames: {", ".join(known) or "none"})')
+        lines.append(line)
+    return lines
+
+
+def summary(result):
+    """Return the lines of the end-of-run summary: messages, readings fused and dropped."""
+    counters = result.fusion.counters
+    stats = counters.stats()
+    dropped = stats['dropped']
+    read = sum(result.messages.values())
+    lines = [f'{read} messages read in {result.seconds:.2f} s ('
+             + ', '.join(f'{t} {n}' for t, n in sorted(result.messages.items())) + ')',
+             f'readings: {counters.received} received, {stats["fused"]} fused, '
+             f'{sum(dropped.values())} dropped'
+             + (' (' + ', '.join(f'{r} {n}' for r, n in dropped.items()) + ')' if dropped
+                else '')]
+    if len(stats['sensors']) > 1:
+        for name, counts in stats['sensors'].items():
+            drops = ', '.join(f'{r} {n}' for r, n in counts['dropped'].items())
+            lines.append(f'  {name}: {counts["accepted"]} fused'
+                         + (f', dropped {drops}' if drops else ''))
+    if counters.bad_pose_messages or counters.bad_transforms:
+        lines.append(f'bad pose messages {counters.bad_pose_messages}, bad transforms '
+                     f'{counters.bad_transforms}')
+    return lines
+
+
+def save_outputs(result, map_path, png=False):
+    """Write ``<map_path>.pgm``/``.yaml`` as ism_mapper saves them (and ``.png``); the paths."""
+    from occgrid_ism.render import render_map
+    grid, spec = result.mapper.grid, result.spec
+    observed = grid.known().reshape(spec.height, spec.width)
+    probability = grid.probability()
+    try:
+        paths = list(save_map(map_path, probability, observed, spec))
+        if png:
+            render_map(f'{map_path}.png', probability, observed, spec)
+            paths.append(f'{map_path}.png')
+    except (OSError, ValueError) as exc:
+        raise BagInputError(f'cannot write the map at {map_path}: {_one_line(exc)}') from None
+    return paths
+
+
+# -- command line -----------------------------------------------------------------------------
+
+def _split_ros_args(argv):
+    """
+    Split ``argv`` into plain arguments and the options of its ``--ros-args`` sections.
+
+    A section runs to ``--`` or the end. ``--params-file``, ``-p``/``--param`` and
+    ``-r``/``--remap`` (``__ns:=``, ``__node:=`` or a topic rule) are returned; a log level
+    or enclave is accepted and ignored; anything else is refused.
+    """
+    plain, ros = [], []
+    k = 0
+    while k < len(argv):
+        if argv[k] != '--ros-args':
+            plain.append(argv[k])
+            k += 1
+            continue
+        k += 1
+        while k < len(argv) and argv[k] != '--':
+            option = argv[k]
+            if option not in _ROS_ARGS_WITH_VALUE or k + 1 >= len(argv):
+                raise BagInputError(f'--ros-args {option}: not supported here (use '
+                                    '--params-file, -p NAME:=VALUE, -r FROM:=TO)')
+            ros.append((option, argv[k + 1]))
+            k += 2
+        k += 1
+    return plain, ros
+
+
+def _parser():
+    parser = argparse.ArgumentParser(
+        prog='map_from_bag', allow_abbrev=False,
+        description='Map a rosbag2 bag (sqlite3 or mcap) offline, with the sensors, pose sources '
+        'and grid of an ism_mapper parameter file, as ism_mapper would have mapped it live.',
+        epilog='A trailing --ros-args section may give --params-file, -p NAME:=VALUE and -r '
+        '(__ns:=, __node:=, FROM:=TO) as for the node. Exit codes: 0 map written, 1 bad '
+        'parameter, 2 bad input.')
+    parser.add_argument('bag', help='the bag: its directory, or a .db3 or .mcap file')
+    parser.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                        help='ism_mapper parameter file (repeatable; applied in order)')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='parameter override after the files (VALUE in YAML; repeatable)')
+    parser.add_argument('--node', default='ism_mapper',
+                        help='node name whose sections of the files apply (default %(default)s)')
+    parser.add_argument('--namespace', default='/',
+                        help='namespace the mapper ran in; relative topics resolve in it')
+    parser.add_argument('-r', '--remap', action='append', default=[], metavar='FROM:=TO',
+                        help='topic remapping the mapper ran with (repeatable)')
+    parser.add_argument('-o', '--out', metavar='PATH',
+                        help='map files, without extension (default: parameter map_path)')
+    parser.add_argument('--png', action='store_true', help='also write PATH.png')
+    parser.add_argument('--no-progress', action='store_true',
+                        help='no progress bar (there is none when stderr is not a terminal)')
+    return parser
+
+
+def parse_args(argv):
+    """Parse the command line (without the program name); ``--ros-args`` folded in."""
+    plain, ros = _split_ros_args(list(argv))
+    args = _parser().parse_args(plain)
+    for option, value in ros:
+        if option == '--params-file':
+            args.params_file.append(value)
+        elif option in ('-p', '--param'):
+            args.param.append(value)
+        elif option in ('-r', '--remap'):
+            if value.startswith('__ns:='):
+                args.namespace = value[len('__ns:='):]
+            elif value.startswith('__node:=') or value.startswith('__name:='):
+                args.node = value.partition(':=')[2]
+            else:
+                args.remap.append(value)
+    return args
+
+
+def main(argv=None):
+    """Map a bag; return 0, 1 (bad parameter) or 2 (bad input)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        args = parse_args(argv)
+        names = TopicNames(args.node, args.namespace, args.remap)
+        config = read_config(load_parameters(args.params_file, args.param, args.node,
+                                             names.namespace))
+        result = map_bag(args.bag, config, names,
+                         progress=not args.no_progress and sys.stderr.isatty())
+        for line in summary(result):
+            print(line)
+        for line in _empty_sensors(result):
+            print(f'map_from_bag: warning: {line}', file=sys.stderr)
+        if result.fusion.counters.fused == 0:
+            raise BagInputError('no reading was fused: no map written')
+        paths = save_outputs(result, args.out or config.map_path, args.png)
+        print(f'wrote {", ".join(paths)}')
+    except ParameterError as exc:
+        print(f'map_from_bag: error: {exc}', file=sys.stderr)
+        return 1
+    except BagInputError as exc:
+        print(f'map_from_bag: error: {exc}', file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
