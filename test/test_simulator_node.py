@@ -48,3 +48,12 @@ def test_publishes_paired_readings_and_the_scene_map_once():
         assert set(truth.data) == {0, 100}
         sim.destroy_node()
         peer.destroy_node()
+
+
+def test_simulator_parameters_are_refused_at_runtime_not_ignored():
+    with ros_context() as (context, _):
+        sim = ScanSimulator(context=context, parameter_overrides=[Parameter('steps', value=6)])
+        result = sim.set_parameters([Parameter('rate', value=5.0)])[0]
+        assert not result.successful and 'read-only' in result.reason.lower()
+        assert sim.get_parameter('rate').value != 5.0
+        sim.destroy_node()

@@ -11,7 +11,7 @@ import numpy as np
 from occgrid_ism.evaluation import map_quality, navigation_metrics, near_cells, target_errors
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.nodes.conversions import pose_xyyaw
-from occgrid_ism.nodes.parameters import ParameterError
+from occgrid_ism.nodes.parameters import declare, ParameterError
 from occgrid_ism.nodes.qos import MAP_QOS
 from occgrid_ism.nodes.spin import run_node
 from occgrid_ism.render import render_map
@@ -31,15 +31,16 @@ class BringupMonitor(Node):
 
     def __init__(self, **kwargs):
         super().__init__('bringup_monitor', **kwargs)
-        self.mode = self.declare_parameter('mode', 'sweep').value
+        d = self._declare
+        self.mode = d('mode', 'sweep', f'What the bring-up runs, one of {MODES}')
         if self.mode not in MODES:
             raise ParameterError(f"parameter 'mode' is {self.mode!r}; allowed: {MODES}")
-        self.scene_file = self.declare_parameter('scene_file', '').value or (
+        self.scene_file = d('scene_file', '', 'Scene of the ground truth; empty = the demo\'s') or (
             scene_file('apartment.yaml') if self.mode == 'robot' else default_scene_file())
-        self.timeout = self.declare_parameter('timeout', 120.0).value
-        # Seconds without a new reading at the mapper, after the sweep, before giving up.
-        self.stall_timeout = self.declare_parameter('stall_timeout', 10.0).value
-        self.out_dir = self.declare_parameter('out_dir', 'out').value
+        self.timeout = d('timeout', 120.0, 'Longest run, seconds', 1.0, 86400.0)
+        self.stall_timeout = d('stall_timeout', 10.0, 'Seconds without a new reading at the '
+                               'mapper, after the simulation, before giving up', 0.1, 3600.0)
+        self.out_dir = d('out_dir', 'out', 'Folder of map.{pgm,yaml,png}')
         self.sent = None
         self.received = 0
         self.map_received = 0
@@ -59,6 +60,9 @@ class BringupMonitor(Node):
         self.create_subscription(OccupancyGrid, 'map', self.on_map, MAP_QOS)
         self._start = self._last_report = time.monotonic()
         self._progress = (0, self._start)            # mapper's count, and when it last moved
+
+    def _declare(self, name, default, description, lo=None, hi=None):
+        return declare(self, name, default, description, lo, hi, read_only=True)
 
     def on_map(self, msg):
         self.map = msg

@@ -184,7 +184,8 @@ class RobotSimulator(Node):
             f'{self.map_frame} -> {self.odom_frame} -> {self.base_frame}')
 
     def _declare(self, name, default, description, lo=None, hi=None):
-        return declare(self, name, default, description, lo, hi)
+        # Read at start-up only: a change while running is refused, never accepted and ignored.
+        return declare(self, name, default, description, lo, hi, read_only=True)
 
     def _path(self, waypoints, loop, speed, turn_rate):
         """Return the scene's robot path with the parameters' overrides."""

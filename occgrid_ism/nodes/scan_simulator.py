@@ -106,7 +106,8 @@ class ScanSimulator(Node):
                                f'{self.pattern}, {self.rate} Hz')
 
     def _declare(self, name, default, description, lo=None, hi=None):
-        return declare(self, name, default, description, lo, hi)
+        # Read at start-up only: a change while running is refused, never accepted and ignored.
+        return declare(self, name, default, description, lo, hi, read_only=True)
 
     def acquire(self):
         """Timer: one acquisition (every segment), then turn the sensor."""
