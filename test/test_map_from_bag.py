@@ -320,6 +320,22 @@ def test_ros_args_section_is_folded_in_and_the_exit_code_is_real(tmp_path):
     assert os.path.exists(tmp_path / 'm.pgm') and os.path.exists(tmp_path / 'm.yaml')
 
 
+def test_recorder_refuses_an_existing_output_and_unknown_types(tmp_path, capsys):
+    from occgrid_ism.nodes.bag_recorder import parse_args
+    (tmp_path / 'old').mkdir()
+    for argv, needle in [(['-o', str(tmp_path / 'old'), 'range'], 'exists'),
+                         (['-o', str(tmp_path / 'new'), 'range:my_msgs/Thing'],
+                          'my_msgs/msg/Thing is not in the ROS 2 Jazzy typestore'),
+                         (['-o', str(tmp_path / 'new'), 'range:sensor_msgs/Range/x'],
+                          'is not pkg/msg/Type')]:
+        with pytest.raises(SystemExit) as exit_info:
+            parse_args(argv)
+        assert exit_info.value.code == 2
+        assert needle in capsys.readouterr().err
+    assert parse_args(['-o', str(tmp_path / 'new'), 'range:sensor_msgs/Range', '/tf']).topics \
+        == [('range', 'sensor_msgs/msg/Range'), ('/tf', None)]
+
+
 @pytest.mark.ros
 def test_recorder_records_latched_and_best_effort_topics_in_order(tmp_path):
     """Types from the graph; /tf_static latched before the recorder starts still arrives."""
@@ -416,6 +432,8 @@ def test_offline_map_of_a_recorded_run_equals_the_live_map(tmp_path):
     depends on the order), and each reading pairs with its pose by stamp, whichever of the two
     arrived first, live as offline.
     """
+    from nav_msgs.msg import OccupancyGrid
+    from occgrid_ism.nodes.qos import MAP_QOS
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from ros_helpers import ros_context, spin_until
@@ -446,6 +464,8 @@ def test_offline_map_of_a_recorded_run_equals_the_live_map(tmp_path):
             probe.create_subscription(
                 UInt64, 'ism_mapper/readings_received', lambda m: received.append(m.data),
                 QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            maps = []
+            probe.create_subscription(OccupancyGrid, 'map', maps.append, MAP_QOS)
             publishers = sim.range_pubs + [sim.pose_pub]
             assert spin_until(executor, lambda: min(
                 p.get_subscription_count() for p in publishers) >= 2, 40.0), \
@@ -457,6 +477,8 @@ def test_offline_map_of_a_recorded_run_equals_the_live_map(tmp_path):
             spin_until(executor, lambda: received and received[-1] >= readings, 10.0)
             assert received and received[-1] == readings, \
                 f'the live mapper got {received[-1:]} of {readings} readings'
+            spin_until(executor, lambda: False, 1.0)     # its map of the last reading
+            live = np.array(maps[-1].data, dtype=np.int8)
         mapper_log = _stop(mapper)
         assert mapper.returncode == 0, mapper_log
         recorder_log = _stop(recorder)
@@ -469,6 +491,16 @@ def test_offline_map_of_a_recorded_run_equals_the_live_map(tmp_path):
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts == {f'{namespace}/range': readings, f'{namespace}/sensor_pose': readings}, \
         f'the recorder lost messages: {counts}\n{recorder_log}'
+
+    # The published grid (0-100 per cell, finer than the trinary PGM) of the bag's map.
+    names = map_from_bag.TopicNames('ism_mapper', namespace)
+    config = map_from_bag.read_config(map_from_bag.load_parameters(
+        [str(mapper_file)], namespace=namespace))
+    result = map_from_bag.map_bag(str(tmp_path / 'run'), config, names)
+    assert result.fusion.counters.fused == readings
+    offline_data = result.mapper.grid.occupancy_data()
+    assert (offline_data >= 0).sum() > 2000
+    assert np.array_equal(live, offline_data), f'{(live != offline_data).sum()} cells differ'
 
     code = map_from_bag.main([str(tmp_path / 'run'), '--params-file', str(mapper_file),
                               '--namespace', namespace, '--out', str(tmp_path / 'offline'),

@@ -25,7 +25,7 @@ import time
 from occgrid_ism.map_io import save_map
 from occgrid_ism.nodes.mapper_config import build_mapper, declare_mapper, FileParameters
 from occgrid_ism.nodes.parameters import ParameterError
-from occgrid_ism.nodes.pose_sources import ROBOT_POSE_TYPES
+from occgrid_ism.nodes.pose_sources import pose_of_message, ROBOT_POSE_TYPES
 from occgrid_ism.nodes.range_fusion import RangeFusion
 from rclpy.expand_topic_name import expand_topic_name
 import yaml
@@ -351,7 +351,8 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
     -------
     SimpleNamespace
         ``spec``, ``mapper``, ``fusion``, ``messages`` (read per topic), ``seconds``,
-        ``frames`` (frame ids of each TF sensor's readings).
+        ``frames`` (frame ids of each TF sensor's readings), ``path`` (the poses of the robot
+        pose topic, or of the first pose topic; empty for TF).
 
     Raises
     ------
@@ -377,6 +378,8 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
         connections = [c for c in reader.connections if c.topic in routes]
         tf_sensors = {names.resolve(s.topic): s.name for s in config.sensors
                       if s.pose_kind == 'tf' and not s.source}
+        path_topic = _path_topic(config, fusion, names)
+        robot_path = []
         last = None
         with _progress(sum(c.msgcount for c in connections), progress) as bar:
             for connection, log_time, raw in _messages(reader, connections, path):
@@ -393,6 +396,8 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
                     frames[tf_sensors[connection.topic]].add(msg.header.frame_id)
                 for route in routes[connection.topic]:
                     route(msg, log_time)
+                if connection.topic == path_topic:
+                    _add_pose(robot_path, msg)
                 messages[connection.topic] = messages.get(connection.topic, 0) + 1
                 bar.update()
         if last is not None:
@@ -403,7 +408,28 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
         if sensor.pose_kind == 'tf' and sensor.source:
             frames[sensor.name].add(sensor.source)
     return SimpleNamespace(spec=spec, mapper=mapper, fusion=fusion, messages=messages,
-                           seconds=time.perf_counter() - start, frames=frames)
+                           seconds=time.perf_counter() - start, frames=frames,
+                           path=_planar_path(robot_path))
+
+
+def _path_topic(config, fusion, names):
+    """Return the pose topic whose poses the PNG draws as the path, or None."""
+    if any(s.pose_kind == 'mount' for s in fusion.sensors):
+        return names.resolve(config.robot_pose_topic)
+    return names.resolve(next(iter(fusion.pose_topics))) if fusion.pose_topics else None
+
+
+def _add_pose(path, msg):
+    try:
+        path.append(pose_of_message(msg)[2:])
+    except ValueError:                      # a bad pose, counted by the fusion
+        pass
+
+
+def _planar_path(poses, most=5000):
+    """Return about ``most`` of the ``(x, y, yaw)`` poses, evenly spaced, and the last."""
+    step = max(1, -(-len(poses) // most))
+    return poses[::step] + ([poses[-1]] if poses and (len(poses) - 1) % step else [])
 
 
 def _empty_sensors(result):
@@ -457,7 +483,8 @@ def save_outputs(result, map_path, png=False):
     try:
         paths = list(save_map(map_path, probability, observed, spec))
         if png:
-            render_map(f'{map_path}.png', probability, observed, spec)
+            render_map(f'{map_path}.png', probability, observed, spec,
+                       robot_path=result.path or None)
             paths.append(f'{map_path}.png')
     except (OSError, ValueError) as exc:
         raise BagInputError(f'cannot write the map at {map_path}: {_one_line(exc)}') from None
@@ -540,7 +567,7 @@ def parse_args(argv):
 
 
 def main(argv=None):
-    """Map a bag; return 0, 1 (bad parameter) or 2 (bad input)."""
+    """Map a bag; return 0, 1 (bad parameter), 2 (bad input) or 130 (interrupted)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = parse_args(argv)
@@ -563,6 +590,9 @@ def main(argv=None):
     except BagInputError as exc:
         print(f'map_from_bag: error: {exc}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print('map_from_bag: interrupted: no map written', file=sys.stderr)
+        return 130
     return 0
 
 
