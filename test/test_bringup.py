@@ -116,6 +116,69 @@ def test_demo_bringup_localises_both_targets(tmp_path, token_env):
     assert not np.any(image[front] == 0)
 
 
+def _scene_truth(scene_path, meta, shape):
+    """Rasterise a scene's boxes and circles at the map's cell centres (the test's own code)."""
+    with open(scene_path) as f:
+        scene = yaml.safe_load(f)
+    res = meta['resolution']
+    rows, cols = np.indices(shape)
+    x = meta['origin'][0] + (cols + 0.5) * res
+    y = meta['origin'][1] + (rows + 0.5) * res
+    truth = np.zeros(shape, dtype=bool)
+    for target in scene['targets']:
+        cx, cy = target['center']
+        if target['type'] == 'circle':
+            truth |= np.hypot(x - cx, y - cy) <= target['radius']
+            continue
+        assert target['type'] == 'box', target
+        yaw = target.get('yaw', 0.0)
+        u = (x - cx) * math.cos(yaw) + (y - cy) * math.sin(yaw)
+        v = -(x - cx) * math.sin(yaw) + (y - cy) * math.cos(yaw)
+        truth |= (np.abs(u) <= target['size'][0] / 2) & (np.abs(v) <= target['size'][1] / 2)
+    return truth, x, y, scene['robot']
+
+
+def _dilate(mask, cells):
+    out = mask.copy()
+    for _ in range(cells):
+        padded = np.pad(out, 1)
+        out = np.zeros_like(out)
+        for dy in range(3):
+            for dx in range(3):
+                out |= padded[dy:dy + mask.shape[0], dx:dx + mask.shape[1]]
+    return out
+
+
+def test_robot_bringup_maps_the_apartment(tmp_path, token_env):
+    token, env = token_env
+    out = tmp_path / 'out'
+    done = _run_bringup(['--robot', '--out', str(out)], env, timeout=170)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert 'robot map on' in done.stdout, done.stdout
+    time.sleep(0.5)
+    assert _processes_with(token) == [], 'a node outlived bringup.sh'
+    meta, image = _read_map(str(out / 'map.yaml'))
+    scene_path = os.path.join(ROOT, 'config', 'scenes', 'apartment.yaml')
+    truth, x, y, robot = _scene_truth(scene_path, meta, image.shape)
+    occupied, free, known = image == 0, image == 254, image != 205
+    # Walls and furniture: every face the map knows the free side of is found within 2 cells.
+    faces = truth & _dilate(known & ~truth, 1)
+    assert faces.sum() > 1000
+    found = np.mean(_dilate(occupied, 2)[faces])
+    assert found > 0.8, found
+    # Nothing truly occupied reads as free to a navigation stack.
+    unsafe = np.sum(truth & free) / np.sum(truth & known)
+    assert unsafe < 0.01, unsafe
+    # The corridor the robot drove along, 10 cm either side of its path, is free.
+    points = np.asarray(robot['waypoints'] + robot['waypoints'][:1], dtype=float)
+    corridor = np.zeros(image.shape, dtype=bool)
+    for (x0, y0), (x1, y1) in zip(points[:-1], points[1:]):
+        ex, ey = x1 - x0, y1 - y0
+        t = np.clip(((x - x0) * ex + (y - y0) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        corridor |= np.hypot(x0 + t * ex - x, y0 + t * ey - y) <= 0.1
+    assert np.mean(free[corridor]) > 0.95, np.mean(free[corridor])
+
+
 def test_ctrl_c_stops_both_nodes_and_reports_130(tmp_path, token_env):
     token, env = token_env
     proc = subprocess.Popen([os.path.join(ROOT, 'scripts', 'bringup.sh'), '--live', '--out',

@@ -37,6 +37,11 @@ def _params(tmp_path, **extra):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
+def _pose_topic_params(tmp_path, **extra):
+    return _params(tmp_path, **{'sensors.front.pose': [math.nan],
+                                'sensors.front.pose_topic': 'front_pose'}, **extra)
+
+
 def _range(value, fov=math.radians(20), lo=0.1, hi=4.0, stamp=None):
     msg = Range()
     msg.header.frame_id = 'front'
@@ -68,6 +73,12 @@ class _Harness:
             self.pub.publish(msg)
         assert spin_until(self.executor, lambda: self.mapper.stats()['fused'] + self.dropped()
                           >= fused + dropped + len(msgs))
+
+    def pose_publisher(self, topic='front_pose', msg_type=PoseStamped):
+        """Publish poses on ``topic``, once the mapper listens there."""
+        pub = self.peer.create_publisher(msg_type, topic, qos_profile_sensor_data)
+        assert spin_until(self.executor, lambda: pub.get_subscription_count() > 0)
+        return pub
 
     def dropped(self, reason=None):
         d = self.mapper.stats()['sensors'][self.sensor]['dropped']
@@ -168,12 +179,10 @@ def test_save_map_writes_loadable_nav2_files_and_reset_clears(harness, tmp_path)
 
 
 def test_pose_topic_pairing(tmp_path):
-    params = _params(tmp_path, **{'sensors.front.pose': [math.nan],
-                                  'sensors.front.pose_topic': 'front_pose'})
+    params = _pose_topic_params(tmp_path)
     with ros_context() as (context, executor):
         h = _Harness(context, executor, params)
-        pose_pub = h.peer.create_publisher(PoseStamped, 'front_pose', qos_profile_sensor_data)
-        assert spin_until(executor, lambda: pose_pub.get_subscription_count() > 0)
+        pose_pub = h.pose_publisher()
         stamp = h.peer.get_clock().now()
         early = _range(2.0, stamp=(stamp - rclpy_duration(1.0)).to_msg())
         ps = PoseStamped()
@@ -283,12 +292,10 @@ def _pose_stamped(stamp, x, y, q):
 
 
 def test_poses_far_away_and_bad_quaternions_are_dropped_and_the_node_lives_on(tmp_path):
-    params = _params(tmp_path, **{'sensors.front.pose': [math.nan],
-                                  'sensors.front.pose_topic': 'front_pose'})
+    params = _pose_topic_params(tmp_path)
     with ros_context() as (context, executor):
         h = _Harness(context, executor, params)
-        pose_pub = h.peer.create_publisher(PoseStamped, 'front_pose', qos_profile_sensor_data)
-        assert spin_until(executor, lambda: pose_pub.get_subscription_count() > 0)
+        pose_pub = h.pose_publisher()
         fusion = h.mapper.fusion
         stamp = h.peer.get_clock().now()
         for k, (x, q) in enumerate([(1e20, (0.0, 0.0, 0.0, 1.0)), (0.0, (0.0, 0.0, 0.0, 0.0)),
@@ -385,8 +392,7 @@ def test_a_mounted_sensor_on_any_robot_pose_type_gives_the_same_map(tmp_path, de
                 'pose_with_covariance_stamped': PoseWithCovarianceStamped}[kind]
     with ros_context() as (context, executor):
         h = _Harness(context, executor, params)
-        pub = h.peer.create_publisher(msg_type, 'robot_pose', qos_profile_sensor_data)
-        assert spin_until(executor, lambda: pub.get_subscription_count() > 0)
+        pub = h.pose_publisher('robot_pose', msg_type)
         stamp = h.peer.get_clock().now().to_msg()
         pub.publish(_robot_pose_msg(kind, stamp))
         assert spin_until(executor, lambda: h.mapper.fusion.pose_topics['robot_pose'].newest())
@@ -402,13 +408,10 @@ def test_a_mounted_sensor_on_any_robot_pose_type_gives_the_same_map(tmp_path, de
 
 def test_a_multi_segment_device_on_a_pose_topic_turns_each_segment(tmp_path):
     from occgrid_ism.sensors import preset
-    params = _params(tmp_path, **{'sensors.front.pose': [math.nan],
-                                  'sensors.front.pose_topic': 'front_pose',
-                                  'sensors.front.preset': 'leddar_vu8_48'})
+    params = _pose_topic_params(tmp_path, **{'sensors.front.preset': 'leddar_vu8_48'})
     with ros_context() as (context, executor):
         h = _Harness(context, executor, params, 'front_range/segment_6', 'front/segment_6')
-        pose_pub = h.peer.create_publisher(PoseStamped, 'front_pose', qos_profile_sensor_data)
-        assert spin_until(executor, lambda: pose_pub.get_subscription_count() > 0)
+        pose_pub = h.pose_publisher()
         stamp = h.peer.get_clock().now().to_msg()
         ps = PoseStamped()
         ps.header.stamp = stamp
