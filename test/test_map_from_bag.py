@@ -302,6 +302,7 @@ def test_bad_input_exits_non_zero_naming_the_problem(tmp_path, capsys, case, cod
     assert not (tmp_path / 'map.pgm').exists()
 
 
+@pytest.mark.process
 def test_ros_args_section_is_folded_in_and_the_exit_code_is_real(tmp_path):
     """As ros2 run and launch call it: --ros-args --params-file / -p / -r __ns:=."""
     ts = _types()

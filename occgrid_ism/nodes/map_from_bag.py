@@ -316,7 +316,7 @@ def _messages(reader, connections, path):
 
 def _progress(total, enabled):
     from tqdm import tqdm
-    return tqdm(total=total, unit='msg', unit_scale=True, file=sys.stderr, mininterval=0.5,
+    return tqdm(total=total, unit='msg', file=sys.stderr, mininterval=0.5,
                 disable=not enabled, dynamic_ncols=True, desc='map_from_bag')
 
 
