@@ -30,6 +30,8 @@ setup(
             'robot_simulator = occgrid_ism.nodes.robot_simulator:main',
             'evaluate_map = occgrid_ism.evaluation:main',
             'bringup_monitor = occgrid_ism.nodes.bringup_monitor:main',
+            'map_from_bag = occgrid_ism.nodes.map_from_bag:main',
+            'record_bag = occgrid_ism.nodes.bag_recorder:main',
         ],
     },
 )
