@@ -424,6 +424,8 @@ class FootprintDisc:
         """Offsets ``dy * width + dx`` of disc cells ``idx`` from the sensor's cell."""
         flat = self._flat.get(width)
         if flat is None:
+            if len(self._flat) >= 2:              # a map that grows changes its width
+                self._flat.clear()
             flat = self._flat[width] = self.dy.astype(np.int64) * width + self.dx
         return flat[idx]
 

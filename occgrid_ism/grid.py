@@ -7,11 +7,12 @@ change again (OctoMap's 0.12 / 0.97 by default). The map's display prior is 0.5 
 "unknown", which is a different thing from the ISM prior, a model of the world.
 """
 
+from array import array
 import math
 
 import numpy as np
 
-__all__ = ['GridSpec', 'LogOddsGrid', 'logit', 'KNOWN_LOG_ODDS']
+__all__ = ['GridSpec', 'LogOddsGrid', 'logit', 'KNOWN_LOG_ODDS', 'RUN_SHIFT']
 
 #: Smallest |log-odds| of a cell that counts as known (P outside 0.4975..0.5025).
 KNOWN_LOG_ODDS = 0.01
@@ -19,6 +20,11 @@ KNOWN_LOG_ODDS = 0.01
 #: Cells converted at a time by :meth:`LogOddsGrid.occupancy_data`, :meth:`~LogOddsGrid.known`
 #: and :meth:`~LogOddsGrid.probability`: bounds their float64 temporaries to 2 MB each.
 CHUNK_CELLS = 1 << 18
+
+#: The publish cache of :class:`LogOddsGrid` marks changes by runs of ``2 ** RUN_SHIFT`` (64)
+#: consecutive flat cells: one flag a run, so the marks of a 25 M cell map take 0.4 MB and a
+#: publish converts at most 63 cells more per changed run than the changed cells themselves.
+RUN_SHIFT = 6
 
 
 def logit(p):
@@ -90,7 +96,13 @@ class GridSpec:
 
 class LogOddsGrid:
     """
-    Persistent log-odds map (float32) with an observed mask.
+    Persistent log-odds map (float32) with an observed mask, stored densely.
+
+    Cell ``(gx, gy)`` is the flat index ``gy * stride + gx``; here ``stride`` is the width.
+    Besides the log-odds, the grid can keep the published map (:meth:`published_data`, the
+    int8 ``OccupancyGrid.data``) and bring it up to date by converting only the runs of cells
+    updated since; and it can move by whole cells (:meth:`shift`), for a window that follows
+    the robot.
 
     Parameters
     ----------
@@ -99,6 +111,9 @@ class LogOddsGrid:
         Probability clamps of the fused map, ``0 < clamp_min < 0.5 < clamp_max < 1``.
 
     """
+
+    #: Type of the log-odds (the ISM's log-likelihood ratios are computed in it).
+    dtype = np.dtype(np.float32)
 
     def __init__(self, spec, clamp_min=0.12, clamp_max=0.97):
         if not 0.0 < clamp_min < 0.5 < clamp_max < 1.0:
@@ -111,23 +126,52 @@ class LogOddsGrid:
         self.log_odds_max = float(logit(clamp_max))
         self.log_odds = np.zeros(spec.size, dtype=np.float32)
         self.observed = np.zeros(spec.size, dtype=bool)
-        #: Incremented by :meth:`reset`: lets callers know whether cells they marked observed
-        #: still are.
+        #: Incremented by :meth:`reset` and :meth:`shift`: lets callers know whether cells they
+        #: marked observed still are.
         self.generation = 0
+        #: Incremented whenever flat indices change meaning (:meth:`shift`): flat indices
+        #: computed before (cached footprints) must be computed again.
+        self.layout = 0
+        #: Cells converted by the last :meth:`published_data` (0 when nothing had changed).
+        self.converted_cells = 0
+        self._origin = (spec.origin_x, spec.origin_y)   # where shifts count whole cells from
+        self._offset = (0, 0)                           # cells shifted so far, x and y
+        self._cache = None                              # array('b'): the published data
+        self._cache_np = None                           # an int8 view of it
+        self._changed = None                            # one flag a run of 64 flat cells
+        self._spare = None                              # buffers a shift writes into
+
+    @property
+    def stride(self):
+        """Flat-index distance between rows: the width."""
+        return self.spec.width
 
     def reset(self):
         """Forget everything: every cell back to unknown and unobserved."""
         self.log_odds.fill(0.0)
         self.observed.fill(False)
+        if self._cache is not None:
+            self._cache_np.fill(-1)
+            self._changed.fill(False)
         self.generation += 1
 
-    def update(self, cells, llr, observe=True):
+    def locate(self, cells):
+        """
+        Return what :meth:`update` needs to know about ``cells`` beyond the cells, once.
+
+        For a caller that updates the same cells again and again (a fixed sensor): the runs
+        of the publish cache the cells are in. Valid while :attr:`generation` is unchanged.
+        """
+        return np.unique(np.asarray(cells) >> RUN_SHIFT)
+
+    def update(self, cells, llr, observe=True, where=None):
         """
         Fuse one reading: add ``llr`` to the log-odds of ``cells`` (distinct), then clamp.
 
         Non-finite ``llr`` values are refused as a whole, so a bad reading cannot corrupt the
         map. ``observe=False`` skips marking the cells observed, for a caller that knows they
         already are (a fixed sensor's footprint, marked since the last :meth:`reset`).
+        ``where`` is :meth:`locate` of ``cells``, if the caller kept it.
         """
         llr = np.asarray(llr, dtype=np.float32)
         if not np.isfinite(llr).all():
@@ -139,6 +183,8 @@ class LogOddsGrid:
         self.log_odds[cells] = value
         if observe:
             self.observed[cells] = True
+        if self._changed is not None:
+            self._changed[np.asarray(cells) >> RUN_SHIFT if where is None else where] = True
 
     def _chunks(self):
         """Slices of at most :data:`CHUNK_CELLS` flat cells covering the map, in order."""
@@ -167,13 +213,7 @@ class LogOddsGrid:
         """
         out = np.empty(self.spec.size, dtype=bool)
         for part in self._chunks():
-            self._known(part, out[part])
-        return out
-
-    def _known(self, part, out):
-        """:meth:`known` of the flat cells ``part``, into ``out``."""
-        np.greater_equal(np.abs(self.log_odds[part]), KNOWN_LOG_ODDS, out=out)
-        out &= self.observed[part]
+            _known(self.log_odds[part], self.observed[part], out[part])
         return out
 
     def occupancy_data(self, cells=None):
@@ -190,19 +230,142 @@ class LogOddsGrid:
         lo, hi, _ = cells.indices(self.spec.size)
         data = np.empty(max(hi - lo, 0), dtype=np.int8)
         step = max(int(CHUNK_CELLS), 1)
-        p = np.empty(min(step, data.size))
-        known = np.empty(p.size, dtype=bool)
         for start in range(lo, hi, step):
             stop = min(start + step, hi)
-            n = stop - start
             part = slice(start, stop)
-            _sigmoid(self.log_odds[part], out=p[:n])
-            p[:n] *= 100.0
-            np.rint(p[:n], out=p[:n])
-            out = data[start - lo:stop - lo]
-            out[...] = p[:n]
-            out[~self._known(part, known[:n])] = -1
+            occupancy_values(self.log_odds[part], self.observed[part],
+                             data[start - lo:stop - lo])
         return data
+
+    def published_data(self):
+        """
+        Return the published map, ``OccupancyGrid.data``, brought up to date.
+
+        The first call makes the cache: an ``array('b')`` of ``width * height`` cells, which a
+        message can take as its ``data`` without a copy, filled from the cells observed so far.
+        Later calls convert only the runs of 64 flat cells that :meth:`update` changed since
+        the call before (:attr:`converted_cells` counts them): a publish of an unchanged map
+        converts nothing. The values are those of :meth:`occupancy_data`, to the bit. The array
+        is the grid's own and changes with it: copy it to keep a snapshot.
+        """
+        if self._cache is None:
+            self._cache = _unknown_data(self.spec.size)
+            self._cache_np = np.frombuffer(self._cache, dtype=np.int8)
+            self._changed = np.zeros((self.spec.size + (1 << RUN_SHIFT) - 1) >> RUN_SHIFT,
+                                     dtype=bool)
+            for part in self._chunks():           # what the map already holds
+                seen = np.flatnonzero(self.observed[part])
+                self._changed[(seen + part.start) >> RUN_SHIFT] = True
+        runs = np.flatnonzero(self._changed)
+        self.converted_cells = 0
+        step = max(int(CHUNK_CELLS) >> RUN_SHIFT, 1)
+        offsets = np.arange(1 << RUN_SHIFT)
+        for lo in range(0, runs.size, step):
+            cells = ((runs[lo:lo + step, None] << RUN_SHIFT) + offsets).ravel()
+            if cells[-1] >= self.spec.size:      # the last run may end past the map
+                cells = cells[cells < self.spec.size]
+            out = np.empty(cells.size, dtype=np.int8)
+            self._cache_np[cells] = occupancy_values(self.log_odds[cells], self.observed[cells],
+                                                     out)
+            self.converted_cells += int(cells.size)
+        self._changed[runs] = False
+        return self._cache
+
+    def shift(self, dx, dy):
+        """
+        Move the grid by whole cells: its origin by ``(dx, dy)`` cells, its cells with it.
+
+        The cell that was ``(gx + dx, gy + dy)`` becomes ``(gx, gy)``, its log-odds, observed
+        mark and published value kept exactly; the cells that enter the grid start unknown and
+        the cells that leave it are gone. The origin is the first one plus a whole number of
+        cells, counted exactly (no drift over many shifts). Cost: one pass over the grid's
+        arrays (5 bytes a cell, 6 with the publish cache), written into spare buffers of the
+        same size kept for the next shift; changes not yet in the publish cache are converted
+        first (the work the next publish would have done).
+
+        Returns
+        -------
+        bool
+            Whether the grid moved (False for a shift of zero cells).
+
+        """
+        dx, dy = int(dx), int(dy)
+        if dx == 0 and dy == 0:
+            return False
+        spec = self.spec
+        if self._cache is not None:
+            self.published_data()
+        if self._spare is None or (self._cache is not None and self._spare[2] is None):
+            self._spare = (np.empty_like(self.log_odds), np.empty_like(self.observed),
+                           None if self._cache is None else _unknown_data(spec.size))
+        spare_lo, spare_obs, spare_cache = self._spare
+        shape = (spec.height, spec.width)
+        _shift_into(self.log_odds.reshape(shape), spare_lo.reshape(shape), dx, dy, 0.0)
+        _shift_into(self.observed.reshape(shape), spare_obs.reshape(shape), dx, dy, False)
+        self._spare = (self.log_odds, self.observed, self._cache)
+        self.log_odds, self.observed = spare_lo, spare_obs
+        if self._cache is not None:
+            spare_np = np.frombuffer(spare_cache, dtype=np.int8)
+            _shift_into(self._cache_np.reshape(shape), spare_np.reshape(shape), dx, dy, -1)
+            self._cache, self._cache_np = spare_cache, spare_np
+        self._offset = (self._offset[0] + dx, self._offset[1] + dy)
+        self.spec = GridSpec(spec.resolution, spec.width, spec.height,
+                             self._origin[0] + self._offset[0] * spec.resolution,
+                             self._origin[1] + self._offset[1] * spec.resolution, spec.frame_id)
+        self.generation += 1
+        self.layout += 1
+        return True
+
+    def memory(self):
+        """Bytes held by the grid's arrays, by part (``cells``, ``cache``, ``spare``)."""
+        spare = 0 if self._spare is None else sum(
+            memoryview(a).nbytes for a in self._spare if a is not None)
+        return {'cells': self.log_odds.nbytes + self.observed.nbytes,
+                'cache': 0 if self._cache is None else
+                len(self._cache) + self._changed.nbytes, 'spare': spare}
+
+
+def occupancy_values(log_odds, observed, out):
+    """
+    Write the ``OccupancyGrid.data`` values of cells into ``out`` (int8) and return it.
+
+    ``log_odds`` (float32) and ``observed`` (bool) are the cells' values, of ``out``'s length:
+    -1 for a cell that is not known (observed with ``|log-odds| >= 0.01``), else
+    ``rint(100 P)`` with ``P`` computed in float64. Temporaries are the inputs' size.
+    """
+    p = _sigmoid(log_odds, out=np.empty(log_odds.shape))
+    p *= 100.0
+    np.rint(p, out=p)
+    out[...] = p
+    out[~_known(log_odds, observed, np.empty(log_odds.shape, dtype=bool))] = -1
+    return out
+
+
+def _known(log_odds, observed, out):
+    """Write whether cells are known (observed, ``|log-odds| >= 0.01``) into ``out``."""
+    np.greater_equal(np.abs(log_odds), KNOWN_LOG_ODDS, out=out)
+    out &= observed
+    return out
+
+
+def _unknown_data(size):
+    """``array('b')`` of ``size`` cells, all -1: published data a message takes as it is."""
+    return array('b', [-1]) * int(size)
+
+
+def _shift_into(src, dst, dx, dy, fill):
+    """Write ``src`` moved by ``(dx, dy)`` cells into ``dst``: ``dst[y, x] = src[y+dy, x+dx]``."""
+    height, width = src.shape
+    x0, x1 = min(max(-dx, 0), width), max(min(width - dx, width), 0)
+    y0, y1 = min(max(-dy, 0), height), max(min(height - dy, height), 0)
+    if x0 >= x1 or y0 >= y1:
+        dst.fill(fill)
+        return
+    dst[y0:y1, x0:x1] = src[y0 + dy:y1 + dy, x0 + dx:x1 + dx]
+    dst[:y0] = fill
+    dst[y1:] = fill
+    dst[y0:y1, :x0] = fill
+    dst[y0:y1, x1:] = fill
 
 
 def _is_integer(value):

@@ -6,8 +6,9 @@ import math
 from occgrid_ism.footprint import Footprint, FootprintDisc
 from occgrid_ism.grid import GridSpec, LogOddsGrid
 from occgrid_ism.ism import IsmPlan, prepare_ism
+from occgrid_ism.tiles import TiledLogOddsGrid
 
-__all__ = ['OccupancyMapper', 'ReadingDropped', 'DEFAULT_PRIOR', 'ISM_KINDS',
+__all__ = ['OccupancyMapper', 'ReadingDropped', 'DEFAULT_PRIOR', 'ISM_KINDS', 'STORAGE_KINDS',
            'MAX_CELLS_PER_READING']
 
 #: ISM prior ``P(o(c))`` of a cell before looking, chosen by measurement against ground truth
@@ -15,6 +16,10 @@ __all__ = ['OccupancyMapper', 'ReadingDropped', 'DEFAULT_PRIOR', 'ISM_KINDS',
 DEFAULT_PRIOR = 0.001
 
 ISM_KINDS = ('sectoral', 'exact')
+
+#: How the grid is stored: one dense array (:class:`~occgrid_ism.grid.LogOddsGrid`), or tiles
+#: allocated on first touch (:class:`~occgrid_ism.tiles.TiledLogOddsGrid`).
+STORAGE_KINDS = ('dense', 'tiled')
 
 #: Largest FootprintDisc built (about 48 bytes a cell, so some 100 MB): a sensor whose range
 #: needs more (30 m at 2 cm) gets every footprint computed from its exact pose instead.
@@ -53,7 +58,7 @@ class _View:
     """Where a reading at one pose lands: cells on the map, the plan, the marked generation."""
 
     __slots__ = ('cells', 'on_grid', 'plan', 'generation', '_make_footprint', '_footprint',
-                 'size')
+                 'size', 'kept', 'where')
 
     def __init__(self, cells, on_grid, plan, make_footprint):
         self.cells = cells
@@ -61,6 +66,8 @@ class _View:
         self.size = int(cells.size if on_grid is None else on_grid.size)   # whole footprint
         self.plan = plan
         self.generation = -1
+        self.kept = False                          # in the mapper's cache of views
+        self.where = None                          # the grid's locate() of the cells
         self._make_footprint = make_footprint      # the whole footprint, built on request
         self._footprint = None
 
@@ -108,6 +115,22 @@ class OccupancyMapper:
         Budget of one reading: a reading whose footprint could hold more cells (FOV and range
         at the grid's resolution, :meth:`Footprint.cells_bound`) raises
         :class:`ReadingDropped` ``'too_large'`` instead of taking seconds and gigabytes.
+    storage : {'dense', 'tiled'}
+        One array of every cell, or tiles allocated on first touch (memory that follows the
+        explored area; see :mod:`occgrid_ism.tiles`). Both give the same log-odds.
+    tile_size : int
+        Side of a tile, cells (a power of two in [8, 1024]), for ``storage='tiled'``.
+    grow : bool
+        Grow the map by whole tiles when a reading's reach (``r_max`` around the sensor) goes
+        beyond it, up to ``grow_max_side`` cells a side; needs ``storage='tiled'``.
+    grow_max_side : int, optional
+        Most cells a side the map may grow to; defaults to ``GridSpec.MAX_CELLS_A_SIDE``.
+
+    The grid's geometry can change while mapping: by growing, and for a window that follows
+    the robot (:meth:`follow`, dense storage) by shifts of whole cells. :attr:`spec` is always
+    the current one; footprints cached for poses fixed in the map are placed again after such
+    a change, while the footprint discs stay (they depend on the sensor's place inside its
+    cell, which whole-cell moves keep).
 
     Examples
     --------
@@ -123,7 +146,8 @@ class OccupancyMapper:
     def __init__(self, grid_spec, ism='sectoral', sectors=3, prior=DEFAULT_PRIOR,
                  clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
                  position_quantum=0.5, disc_cache_size=None,
-                 max_cells_per_reading=MAX_CELLS_PER_READING):
+                 max_cells_per_reading=MAX_CELLS_PER_READING, storage='dense', tile_size=64,
+                 grow=False, grow_max_side=None):
         if ism not in ISM_KINDS:
             raise ValueError(f'ism={ism!r} must be one of {ISM_KINDS}')
         if int(sectors) != sectors or not 1 <= int(sectors) <= 1024:
@@ -143,8 +167,19 @@ class OccupancyMapper:
                             ('max_cells_per_reading', max_cells_per_reading)):
             if int(value) != value or int(value) < 1:
                 raise ValueError(f'{name}={value!r} must be a positive integer')
-        self.spec = grid_spec
-        self.grid = LogOddsGrid(grid_spec, clamp_min, clamp_max)
+        if storage not in STORAGE_KINDS:
+            raise ValueError(f'storage={storage!r} must be one of {STORAGE_KINDS}')
+        if grow and storage != 'tiled':
+            raise ValueError(f"grow={grow!r} needs storage='tiled' (the map grows by whole "
+                             f'tiles), not storage={storage!r}')
+        if storage == 'tiled':
+            max_side = GridSpec.MAX_CELLS_A_SIDE if grow_max_side is None else grow_max_side
+            self.grid = TiledLogOddsGrid(grid_spec, clamp_min, clamp_max, tile_size, max_side)
+        else:
+            self.grid = LogOddsGrid(grid_spec, clamp_min, clamp_max)
+        self.storage = storage
+        self.grow = bool(grow)
+        self._layout = self.grid.layout
         self.ism = ism
         self.sectors = int(sectors)
         self.prior = float(prior)
@@ -156,6 +191,11 @@ class OccupancyMapper:
         self._view_cells = 0
         self._seen = OrderedDict()
         self._discs = OrderedDict()
+
+    @property
+    def spec(self):
+        """Return the grid's current geometry (it changes when the grid grows or shifts)."""
+        return self.grid.spec
 
     def footprint(self, model, pose):
         """Return, as a Footprint, the map cells a reading of ``model`` at ``pose`` updates."""
@@ -169,6 +209,12 @@ class OccupancyMapper:
         sensor reuses it, while a moving one, whose poses never repeat, does not fill the cache
         with views it will not see again.
         """
+        if self.grid.layout != self._layout:
+            # The grid grew or shifted: cached cells name other cells now.
+            self._views.clear()
+            self._seen.clear()
+            self._view_cells = 0
+            self._layout = self.grid.layout
         key = (model.key(), pose[0], pose[1], pose[2])
         view = self._views.get(key)
         if view is None:
@@ -184,6 +230,7 @@ class OccupancyMapper:
     def _keep_view(self, key, view):
         """Cache a view; the oldest go while there are too many or they hold too many cells."""
         self._views[key] = view
+        view.kept = True
         self._view_cells += view.size
         while len(self._views) > 1 and (len(self._views) > self._cache_size
                                         or self._view_cells > MAX_CACHED_VIEW_CELLS):
@@ -206,17 +253,18 @@ class OccupancyMapper:
         disc = self._disc(offset, model)
         yaw, half = pose[2], model.fov / 2.0
         width, height = self.spec.width, self.spec.height
+        stride = self.grid.stride                 # the width, or the width in whole tiles
         if self.ism == 'sectoral':
             # Sector-rings straight from the disc: no per-cell geometry (FootprintDisc).
             idx, count, mass = disc.sector_groups(yaw, half, self.sectors, model)
-            relative = disc.flat_cells(idx, width)
+            relative = disc.flat_cells(idx, stride)
             fp = None
         else:
-            fp = disc.footprint(yaw, half, width)[0]
+            fp = disc.footprint(yaw, half, stride)[0]
             idx, relative = None, fp.cells
         x_lo, x_hi, y_lo, y_hi = disc.bounds
         if 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height:
-            cells, on_grid = relative + (iy * width + ix), None
+            cells, on_grid = relative + (iy * stride + ix), None
         else:
             # Part of the FOV may be off the map: update only the cells on it.
             if idx is None:
@@ -230,7 +278,7 @@ class OccupancyMapper:
             plan = self._plan(model, fp)
         return _View(cells, on_grid, plan,
                      (lambda: fp) if fp is not None else
-                     (lambda: disc.footprint(yaw, half, width)[0]))
+                     (lambda: disc.footprint(yaw, half, stride)[0]))
 
     def _check_reach(self, model, pose):
         """
@@ -297,7 +345,7 @@ class OccupancyMapper:
         """Flat indices of the cells ``(gx, gy)`` on the map, and which they are (None: all)."""
         spec = self.spec
         on_grid = (gx >= 0) & (gx < spec.width) & (gy >= 0) & (gy < spec.height)
-        cells = gy * spec.width + gx
+        cells = gy * self.grid.stride + gx
         if on_grid.all():
             return cells, None
         return cells[on_grid], on_grid
@@ -341,12 +389,14 @@ class OccupancyMapper:
         int
             Number of cells updated (0 when the FOV misses the grid).
 
+        With ``grow``, the map first grows by whole tiles to hold the reading's reach.
+
         Raises
         ------
         ReadingDropped
-            ``reason='off_map'`` for a pose whose footprint cannot touch the map,
-            ``'too_large'`` for a sensor whose footprint exceeds the cell budget; the map is
-            unchanged.
+            ``reason='off_map'`` for a pose whose footprint cannot touch the map (with
+            ``grow``: not even at ``grow_max_side``), ``'too_large'`` for a sensor whose
+            footprint exceeds the cell budget; the map is unchanged.
         ValueError
             For a reading or pose that is not finite (NaN, -Inf); the map is unchanged.
 
@@ -356,17 +406,71 @@ class OccupancyMapper:
             z = model.z_max
         elif not math.isfinite(z):
             raise ValueError(f'z={z!r} is not a reading (NaN and -Inf carry no evidence)')
+        if self.grow:
+            self._cover(model, pose)
         view = self._view(model, pose)
         if view.plan is None:
             return 0
-        llr = view.plan.cell_llr(z, self.grid.log_odds.dtype)     # float32: the map's own
+        llr = view.plan.cell_llr(z, self.grid.dtype)              # float32: the map's own
         if view.on_grid is not None:
             llr = llr[view.on_grid]
         grid = self.grid
-        # A pose's cells need marking observed once per map generation, not per reading.
-        grid.update(view.cells, llr, observe=view.generation != grid.generation)
+        # A pose's cells need marking observed once per map generation, not per reading; a
+        # kept pose's storage places are found once per generation too.
+        fresh = view.generation != grid.generation
+        if view.kept and (fresh or view.where is None):
+            view.where = grid.locate(view.cells)
+        grid.update(view.cells, llr, observe=fresh, where=view.where if view.kept else None)
         view.generation = grid.generation
         return int(view.cells.size)
+
+    def _cover(self, model, pose):
+        """Grow the map to hold every cell a reading of ``model`` at ``pose`` can reach."""
+        if not all(math.isfinite(float(v)) for v in pose):
+            raise ValueError(f'pose={tuple(pose)!r} must be finite')
+        spec, res = self.spec, self.spec.resolution
+        reach = model.r_max + 2.0 * res          # the lattice snap moves a sensor < 1 cell
+        box = []
+        for value, origin in ((float(pose[0]), spec.origin_x), (float(pose[1]), spec.origin_y)):
+            # Far beyond any map (1e20 m): clipped before the cells are counted.
+            cells = [min(max((v - origin) / res, -1e12), 1e12)
+                     for v in (value - reach, value, value + reach)]
+            box.append([math.floor(c) for c in cells])
+        (x_lo, x, x_hi), (y_lo, y, y_hi) = box
+        self.grid.grow(x_lo, y_lo, x_hi, y_hi, holding=(x, y))
+
+    def follow(self, x, y, recentre_distance=0.0):
+        """
+        Keep the grid centred on the robot at ``(x, y)``: a rolling window.
+
+        When the robot is more than ``recentre_distance`` (metres) from the grid's centre, the
+        grid shifts by whole cells (:meth:`LogOddsGrid.shift`) so that its centre comes within
+        half a cell of the robot: the evidence on the cells that stay is kept exactly, cells
+        that enter start unknown, cells that leave are gone. Needs dense storage.
+
+        Returns
+        -------
+        tuple of int
+            The shift ``(dx, dy)`` in cells; ``(0, 0)`` when the grid stayed.
+
+        """
+        if not hasattr(self.grid, 'shift'):
+            raise ValueError(f"a rolling window needs storage='dense', not "
+                             f'{self.storage!r}')
+        x, y, recentre_distance = float(x), float(y), float(recentre_distance)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f'robot position {x!r}, {y!r} must be finite')
+        if not (math.isfinite(recentre_distance) and recentre_distance >= 0.0):
+            raise ValueError(f'recentre_distance={recentre_distance!r} must be a finite number '
+                             'of metres >= 0')
+        spec, res = self.spec, self.spec.resolution
+        cx = spec.origin_x + 0.5 * spec.width * res
+        cy = spec.origin_y + 0.5 * spec.height * res
+        if math.hypot(x - cx, y - cy) <= recentre_distance:
+            return 0, 0
+        dx, dy = round((x - cx) / res), round((y - cy) / res)
+        self.grid.shift(dx, dy)
+        return dx, dy
 
     def reset(self):
         """Clear the grid (footprints stay cached: the geometry did not change)."""
@@ -397,7 +501,7 @@ class OccupancyMapper:
         return len(offsets) ** 2
 
     def cells_in_view(self, model, pose):
-        """Flat indices of the cells a reading at ``pose`` would update."""
+        """Flat indices (``gy * grid.stride + gx``) of the cells a reading at ``pose`` updates."""
         return self._view(model, pose, keep=True).cells.copy()
 
 

@@ -6,6 +6,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
+import numpy as np
 from occgrid_ism.map_io import save_grid
 from occgrid_ism.nodes.conversions import occupancy_grid_msg
 from occgrid_ism.nodes.diagnostics import fusion_status
@@ -15,6 +16,7 @@ from occgrid_ism.nodes.pose_sources import ROBOT_POSE_TYPES
 from occgrid_ism.nodes.qos import MAP_QOS, sensor_qos, TF_QOS, TF_STATIC_QOS
 from occgrid_ism.nodes.range_fusion import RangeFusion
 from occgrid_ism.nodes.spin import run_node
+from occgrid_ism.transforms import TransformError
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import Range
@@ -23,6 +25,12 @@ from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
 __all__ = ['IsmMapper', 'main']
+
+#: Seconds between checks of a rolling window's centre against the robot's position.
+FOLLOW_PERIOD = 0.05
+
+#: Published data of a message before it gets the grid's own (see publish_map).
+_NO_DATA = np.empty(0, dtype=np.int8)
 
 #: Message classes of the robot pose types (see ROBOT_POSE_TYPES).
 _ROBOT_POSE_CLASSES = {'pose_stamped': PoseStamped, 'odometry': Odometry,
@@ -37,12 +45,13 @@ class IsmMapper(Node):
         self.config = declare_mapper(self._declare)
         for name, value in vars(self.config).items():
             setattr(self, name, value)
-        self.spec, self.mapper = build_mapper(self.config)
+        _, self.mapper = build_mapper(self.config)
         self.fusion = RangeFusion(self.mapper, self.sensors, self.frame_id,
                                   self.robot_pose_topic, self.pose_tolerance,
                                   self.transform_tolerance, self.max_tilt, self._log)
         self._published_received = -1
         self._map_publications = 0
+        self.window_shifts = 0
         self.map_pub = self.create_publisher(OccupancyGrid, 'map', MAP_QOS)
         self.received_pub = self.create_publisher(UInt64, '~/readings_received', MAP_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
@@ -57,14 +66,36 @@ class IsmMapper(Node):
         self._periodic = {}
         self._start_timers()
         self.create_timer(0.05, self._expire_pending)
+        if self.rolling_window:
+            self.create_timer(FOLLOW_PERIOD, self.follow_robot)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._prepare_footprints()
         self.publish_map()
         self.get_logger().info(
             f'{len(self.sensors)} sensor(s), {self.spec.width}x{self.spec.height} cells at '
-            f'{self.spec.resolution} m, ism={self.mapper.ism} sectors={self.mapper.sectors} '
-            f'prior={self.mapper.prior}, poses: '
+            f'{self.spec.resolution} m ({self._layout_text()}), ism={self.mapper.ism} '
+            f'sectors={self.mapper.sectors} prior={self.mapper.prior}, poses: '
             f'{", ".join(sorted({s.pose_kind for s in self.sensors}))}')
+
+    @property
+    def spec(self):
+        """Return the map's current geometry (a growing map or rolling window changes it)."""
+        return self.mapper.spec
+
+    def _layout_text(self):
+        if self.rolling_window:
+            follows = (self.robot_pose_topic if self._follows_pose_topic() else
+                       f'TF frame {self.robot_frame}')
+            return (f'rolling window following {follows}, recentred beyond '
+                    f'{self.recentre_distance} m')
+        if self.storage == 'tiled':
+            grows = f', growing up to {self.grow_max_side} cells a side' if self.grow else ''
+            return f'{self.tile_size}x{self.tile_size} cell tiles{grows}'
+        return 'dense'
+
+    def _follows_pose_topic(self):
+        """Whether a rolling window follows robot_pose_topic (a sensor has a mount), not TF."""
+        return any(s.pose_kind == 'mount' for s in self.sensors)
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -112,7 +143,7 @@ class IsmMapper(Node):
 
     def _subscribe_poses(self):
         kinds = {s.pose_kind for s in self.sensors}
-        if 'tf' in kinds:
+        if 'tf' in kinds or (self.rolling_window and not self._follows_pose_topic()):
             # Absolute names, as tf2_ros: a mapper in a namespace still hears the robot's TF.
             self.create_subscription(TFMessage, '/tf', lambda m: self.fusion.on_tf(
                 m, self._now_ns()), TF_QOS)
@@ -181,23 +212,78 @@ class IsmMapper(Node):
             self.get_logger().info(f'prepared {fixed} fixed footprint(s) and {discs} footprint '
                                    f'disc(s) in {time.perf_counter() - start:.2f} s')
 
+    # -- rolling window -----------------------------------------------------------------------
+
+    def robot_position(self):
+        """
+        Return the robot's ``(x, y)`` in ``frame_id`` now, or None while it is not known.
+
+        From the newest pose on ``robot_pose_topic`` when a sensor has a mount, else from TF:
+        ``robot_frame`` at the latest time its transforms have in common.
+        """
+        if self._follows_pose_topic():
+            poses = self.fusion.pose_topics.get(self.robot_pose_topic)
+            if poses is None or not poses.poses:
+                return None
+            x, y, _ = poses.poses[-1][1]
+            return x, y
+        try:
+            transform = self.fusion.tf.buffer.lookup(self.frame_id, self.robot_frame, 0)
+        except (TransformError, ValueError):
+            return None
+        x, y, _, _ = transform.planar()
+        return x, y
+
+    def follow_robot(self):
+        """Timer: recentre a rolling window on the robot when it moved far enough."""
+        position = self.robot_position()
+        if position is None:
+            return
+        try:
+            shifted = self.mapper.follow(position[0], position[1], self.recentre_distance)
+        except ValueError as exc:                  # a non-finite pose: never a map change
+            self.get_logger().warning(f'rolling window not moved: {exc}',
+                                      throttle_duration_sec=5.0)
+            return
+        if shifted != (0, 0):
+            self.window_shifts += 1
+            self.fusion.dirty = True
+
     # -- map output ---------------------------------------------------------------------------
 
     def publish_map(self):
-        """Publish the map now."""
-        msg = occupancy_grid_msg(self.spec, self.mapper.grid.occupancy_data(),
-                                 self.get_clock().now().to_msg())
+        """
+        Publish the map now.
+
+        The message takes the grid's publish cache as its data, without a copy: only the cells
+        changed since the last publish are converted (``LogOddsGrid.published_data``).
+        """
+        if self.rolling_window:
+            self.follow_robot()
+        data = self.mapper.grid.published_data()
+        msg = occupancy_grid_msg(self.spec, _NO_DATA, self.get_clock().now().to_msg())
+        msg.data = data                       # an array('b'): the message keeps it as it is
         self.map_pub.publish(msg)
-        self.received_pub.publish(UInt64(data=self.fusion.counters.received))
+        self._publish_received()
         self._map_publications += 1
         self.fusion.dirty = False
 
-    def publish_if_changed(self):
-        """Timer: publish when a reading changed the map or was counted."""
+    def _publish_received(self):
         received = self.fusion.counters.received
-        if self.fusion.dirty or received != self._published_received:
-            self._published_received = received
+        self.received_pub.publish(UInt64(data=received))
+        self._published_received = received
+
+    def publish_if_changed(self):
+        """
+        Timer: publish the map when something changed it, else the count if readings came.
+
+        A reading dropped without touching the map republishes ``~/readings_received`` only:
+        the map a subscriber holds is still the current one.
+        """
+        if self.fusion.dirty:
             self.publish_map()
+        elif self.fusion.counters.received != self._published_received:
+            self._publish_received()
 
     def save(self):
         """Write the nav2 map_server pair; return the two paths."""
@@ -235,10 +321,23 @@ class IsmMapper(Node):
         status = fusion_status(self.fusion.counters, f'{self.get_name()}: fusion',
                                self.get_fully_qualified_name(),
                                {'map_publications': self._map_publications,
-                                'readings_waiting_for_pose': self.fusion.waiting()})
+                                'readings_waiting_for_pose': self.fusion.waiting(),
+                                **self._map_values()})
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_pub.publish(msg)
+
+    def _map_values(self):
+        """Diagnostic values of the map's geometry and storage."""
+        spec = self.spec
+        values = {'map_width': spec.width, 'map_height': spec.height,
+                  'map_origin_x': spec.origin_x, 'map_origin_y': spec.origin_y,
+                  'map_converted_cells': self.mapper.grid.converted_cells}
+        if self.rolling_window:
+            values['window_shifts'] = self.window_shifts
+        if self.storage == 'tiled':
+            values['map_tiles'] = self.mapper.grid.tiles
+        return values
 
     def log_stats(self):
         """Log the counters."""

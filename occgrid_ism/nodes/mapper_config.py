@@ -9,10 +9,11 @@ import math
 from types import SimpleNamespace
 
 from occgrid_ism.grid import GridSpec
-from occgrid_ism.mapping import DEFAULT_PRIOR, ISM_KINDS, OccupancyMapper
+from occgrid_ism.mapping import DEFAULT_PRIOR, ISM_KINDS, OccupancyMapper, STORAGE_KINDS
 from occgrid_ism.nodes.parameters import ParameterError, validate_topic
 from occgrid_ism.nodes.pose_sources import ROBOT_POSE_TYPES
 from occgrid_ism.nodes.sensor_setup import declare_sensors
+from occgrid_ism.tiles import TILE_SIZES
 from rclpy.parameter import Parameter
 
 __all__ = ['declare_mapper', 'build_mapper', 'FileParameters', 'EXECUTORS',
@@ -54,6 +55,25 @@ def declare_mapper(declare):
     c.width = d('width', 500, 'Grid width, cells', 1, 20000)
     c.height = d('height', 500, 'Grid height, cells', 1, 20000)
     c.origin = d('origin', [-5.0, 0.0], 'x, y of the corner of cell (0, 0), metres')
+    c.storage = d('storage', 'dense', f'How the grid is stored, one of {STORAGE_KINDS}: one '
+                  'array of every cell, or tiles of tile_size cells allocated on first touch '
+                  '(memory that follows the explored area)')
+    c.tile_size = d('tile_size', 64, 'Side of a tile of storage: tiled, cells (a power of two)',
+                    TILE_SIZES[0], TILE_SIZES[-1])
+    c.grow = d('grow', False, 'Grow the map by whole tiles when a reading reaches beyond it '
+               '(needs storage: tiled)')
+    c.grow_max_side = d('grow_max_side', 20000, 'Most cells a side a growing map reaches',
+                        1, GridSpec.MAX_CELLS_A_SIDE)
+    c.rolling_window = d('rolling_window', False,
+                         'Keep the grid (width x height cells) centred on the robot, shifted by '
+                         'whole cells when it is more than recentre_distance from the centre '
+                         '(needs storage: dense)')
+    c.recentre_distance = d('recentre_distance', 0.25,
+                            'Distance of the robot from the rolling window centre, metres, '
+                            'beyond which the window recentres', 0.0, 1000.0)
+    c.robot_frame = d('robot_frame', 'base_link',
+                      'TF frame a rolling window follows (robot_pose_topic instead when a '
+                      'sensor has a mount)')
     c.ism = d('ism', 'sectoral', f'Inverse sensor model, one of {ISM_KINDS}')
     c.sectors = d('sectors', 3, 'Sectors B of the sectoral ISM', 1, 1024)
     c.prior = d('prior', DEFAULT_PRIOR, 'ISM prior P(o(c)) of a cell', 1e-6, 0.999)
@@ -116,13 +136,44 @@ def _validate(c):
     c.frame_id = c.frame_id.strip('/')
     if not c.map_path:
         raise ParameterError("parameter 'map_path' is empty; allowed: a path without extension")
+    _validate_storage(c)
+
+
+def _validate_storage(c):
+    if c.storage not in STORAGE_KINDS:
+        raise ParameterError(f"parameter 'storage' is {c.storage!r}; allowed: {STORAGE_KINDS}")
+    if c.tile_size not in TILE_SIZES:
+        raise ParameterError(f"parameter 'tile_size' is {c.tile_size!r}; allowed: a power of "
+                             f'two, one of {TILE_SIZES}')
+    if c.grow and c.storage != 'tiled':
+        raise ParameterError(f"parameter 'grow' is true with storage {c.storage!r}; allowed: "
+                             'grow with storage: tiled (the map grows by whole tiles)')
+    if c.grow and c.grow_max_side < max(c.width, c.height):
+        raise ParameterError(f"parameter 'grow_max_side' is {c.grow_max_side!r}; allowed: at "
+                             f'least the larger of width and height ({max(c.width, c.height)})')
+    if c.rolling_window:
+        if c.storage != 'dense' or c.grow:
+            raise ParameterError("parameter 'rolling_window' is true with storage "
+                                 f'{c.storage!r} and grow {c.grow!r}; allowed: a rolling window '
+                                 'with storage: dense and grow: false (it shifts by whole cells)')
+        half = 0.5 * min(c.width, c.height) * c.resolution
+        if c.recentre_distance >= half:
+            raise ParameterError(f"parameter 'recentre_distance' is {c.recentre_distance!r}; "
+                                 f"allowed: less than half the window's smaller side ({half:g} "
+                                 'm), or the robot leaves the window before it recentres')
+    if not c.robot_frame.strip('/'):
+        raise ParameterError(f"parameter 'robot_frame' is {c.robot_frame!r}; allowed: a "
+                             'non-empty frame id')
+    c.robot_frame = c.robot_frame.strip('/')
 
 
 def build_mapper(c):
     """Return the grid spec and the OccupancyMapper of a configuration from declare_mapper."""
     spec = GridSpec(c.resolution, c.width, c.height, c.origin[0], c.origin[1], c.frame_id)
     mapper = OccupancyMapper(spec, c.ism, c.sectors, c.prior, c.clamp_min, c.clamp_max,
-                             c.ring_width or None, position_quantum=c.position_quantum)
+                             c.ring_width or None, position_quantum=c.position_quantum,
+                             storage=c.storage, tile_size=c.tile_size, grow=c.grow,
+                             grow_max_side=c.grow_max_side if c.grow else None)
     return spec, mapper
 
 
