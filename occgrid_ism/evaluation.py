@@ -8,7 +8,8 @@ P >= 0.65), and per target the distance from its surface to the nearest cell wit
 :func:`navigation_metrics` scores a map the way a navigation stack reads it: cells are free,
 occupied or unknown by the thresholds of the saved map's YAML, as nav2's map_server applies
 them (occupied above ``occupied_thresh``, free below ``free_thresh``, unknown otherwise and
-wherever the map says -1).
+wherever the map says -1). :func:`robot_map_summary` adds what a robot's bring-up checks: walls
+found near the mapped free space, and the driven path free.
 """
 
 import argparse
@@ -21,7 +22,7 @@ from occgrid_ism.map_io import FREE_THRESH, OCCUPIED_THRESH
 from scipy.stats import rankdata
 
 __all__ = ['roc_auc', 'map_quality', 'target_errors', 'navigation_metrics', 'near_cells',
-           'Nav2RangeBaseline', 'main', 'OCCUPIED_THRESH', 'FREE_THRESH']
+           'robot_map_summary', 'Nav2RangeBaseline', 'main', 'OCCUPIED_THRESH', 'FREE_THRESH']
 
 OCCUPIED_P = 0.65
 
@@ -185,6 +186,71 @@ def navigation_metrics(probability, known, truth_occupied, truth_free, scored=No
         'n_free': n_free,
         'n_occupied': n_occ,
     }
+
+
+def robot_map_summary(probability, known, truth, spec, path, occupied_thresh=OCCUPIED_THRESH,
+                      free_thresh=FREE_THRESH):
+    """
+    Score a robot's map as a navigation stack reads it, against the scene's raster.
+
+    A cell is *marked occupied* when it is known and ``P > occupied_thresh``, *marked free*
+    when it is known and ``P < free_thresh`` (the saved map's YAML thresholds, as in
+    :func:`navigation_metrics`). Every cell of the raster is truly occupied or truly free.
+
+    Parameters
+    ----------
+    probability : ndarray, shape (height, width)
+        Occupancy probability of the map.
+    known : ndarray of bool, shape (height, width)
+        Cells the map reports (the others are -1, unknown).
+    truth : ndarray of bool, shape (height, width)
+        True where a cell holds an obstacle (``Scene.occupancy``).
+    spec : GridSpec
+        The map's geometry, to place the path.
+    path : iterable of (x, y, ...)
+        Positions the robot drove through (metres, map frame); those off the map are ignored.
+    occupied_thresh, free_thresh : float
+        ``0 <= free_thresh <= occupied_thresh <= 1``.
+
+    Returns
+    -------
+    dict
+        ``walls_found``: of the truly occupied cells with a known truly free cell among their
+        8 neighbours (``walls_in_view``: the faces of walls and furniture on the side the
+        sensors mapped), the share with a marked occupied cell within two cells (in the 5 x 5
+        square around them). ``unsafe_free``: truly occupied known cells marked free, over the
+        truly occupied known cells. ``path_free``: the share of the path's cells marked free.
+        ``free_recall`` and ``false_occupied``: over the truly free known cells
+        (:func:`navigation_metrics`). ``known``: the known cells. A share with an empty
+        denominator is 0 (``walls_found``, ``path_free``) or NaN (the others).
+
+    """
+    p = np.asarray(probability, dtype=float)
+    if p.ndim != 2 or np.shape(p) != (spec.height, spec.width):
+        raise ValueError(f'probability has shape {np.shape(p)}, the grid is '
+                         f'({spec.height}, {spec.width})')
+    truth = np.asarray(truth, dtype=bool)
+    known = np.asarray(known, dtype=bool)
+    for name, value in (('known', known), ('truth', truth)):
+        if value.shape != p.shape:
+            raise ValueError(f'{name} has shape {value.shape}, probability has {p.shape}')
+    nav = navigation_metrics(p, known, truth, ~truth, known, occupied_thresh, free_thresh)
+    marked_occupied = known & (p > occupied_thresh)
+    in_view = truth & near_cells(known & ~truth)
+    found = in_view & near_cells(near_cells(marked_occupied))
+    on_path = np.zeros(p.shape, dtype=bool)
+    for point in path:
+        ix = math.floor((point[0] - spec.origin_x) / spec.resolution)
+        iy = math.floor((point[1] - spec.origin_y) / spec.resolution)
+        if 0 <= ix < spec.width and 0 <= iy < spec.height:
+            on_path[iy, ix] = True
+    path_free = np.count_nonzero(known & (p < free_thresh) & on_path)
+    return {'known': int(known.sum()),
+            'walls_in_view': int(in_view.sum()),
+            'walls_found': float(found.sum() / max(int(in_view.sum()), 1)),
+            'unsafe_free': nav['unsafe_free'],
+            'path_free': float(path_free / max(int(on_path.sum()), 1)),
+            'free_recall': nav['free_recall'], 'false_occupied': nav['false_occupied']}
 
 
 class Nav2RangeBaseline:

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 from occgrid_ism.evaluation import map_quality, Nav2RangeBaseline, navigation_metrics
-from occgrid_ism.evaluation import near_cells, roc_auc, target_errors
+from occgrid_ism.evaluation import near_cells, robot_map_summary, roc_auc, target_errors
 from occgrid_ism.footprint import Footprint
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.scene import Scene
@@ -146,3 +146,57 @@ def test_navigation_metrics_refuse_bad_input():
         navigation_metrics(np.zeros((2, 2)), None, z, z, free_thresh=0.7)
     with pytest.raises(ValueError, match='truth_free has shape'):
         navigation_metrics(np.zeros((2, 2)), None, z, np.zeros((3, 2), bool))
+
+
+def _robot_map():
+    """A 1 m grid, 8 x 6 cells: a wall two cells thick at x = 6-7, the sensors left of it."""
+    spec = GridSpec(1.0, 8, 6, 0.0, 0.0)
+    truth = np.zeros((6, 8), bool)
+    truth[:, 6:] = True
+    known = np.zeros((6, 8), bool)
+    known[:, :7] = True                    # the wall's face (x = 6) and the room; x = 7 unknown
+    p = np.full((6, 8), 0.1)               # the room marked free
+    p[:, 6] = 0.5                          # the face: neither
+    p[0, 4] = 0.9                          # occupied, 2 cells left of the face's rows 0-2
+    p[5, 3] = 0.9                          # occupied, 3 cells from the face: too far
+    p[2, 2] = 0.5                          # a free cell left in between
+    p[4, 7] = 0.99                         # beside rows 3-5 of the face, but unknown
+    p[3, 6] = 0.1                          # a face cell marked free
+    p[4, 6] = 0.196                        # on the free threshold: not free
+    return spec, p, known, truth
+
+
+def test_robot_map_summary_on_a_hand_made_map():
+    spec, p, known, truth = _robot_map()
+    path = [(0.5, 0.5), (0.6, 0.4),        # cell (0, 0), free, twice
+            (2.5, 2.5),                    # cell (2, 2): P = 0.5, not free
+            (-0.2, 1.5), (100.0, 0.0)]     # off the map (x = -0.2 is not cell 0)
+    s = robot_map_summary(p, known, truth, spec, path)
+    assert s['known'] == 42
+    # Wall cells with a known free neighbour: the face x = 6, rows 0-5 (x = 7 touches only
+    # wall). Within 2 cells of (0, 4): the face's rows 0, 1 and 2; (5, 3) is 3 columns off and
+    # the unknown (4, 7) does not count.
+    assert s['walls_in_view'] == 6
+    assert s['walls_found'] == 3 / 6
+    # Known truly occupied cells: the face, 6; marked free: (3, 6) alone.
+    assert s['unsafe_free'] == 1 / 6
+    # Known truly free cells: 6 x 6 = 36; marked free all but (0, 4), (5, 3) and (2, 2).
+    assert s['free_recall'] == 33 / 36
+    assert s['false_occupied'] == 2 / 36
+    assert s['path_free'] == 1 / 2
+    # Another occupied threshold: (0, 4) at 0.9 is no longer occupied, nothing is found.
+    s = robot_map_summary(p, known, truth, spec, path, occupied_thresh=0.95)
+    assert s['walls_found'] == 0.0 and s['false_occupied'] == 0.0
+    # The free threshold moves (4, 6) on 0.196 into the unsafe cells.
+    assert robot_map_summary(p, known, truth, spec, [], free_thresh=0.2)['unsafe_free'] == 2 / 6
+
+
+def test_robot_map_summary_with_nothing_to_score_and_bad_input():
+    spec, p, known, truth = _robot_map()
+    s = robot_map_summary(p, np.zeros_like(known), truth, spec, [])
+    assert s['walls_in_view'] == 0 and s['walls_found'] == 0.0 and s['path_free'] == 0.0
+    assert math.isnan(s['unsafe_free']) and math.isnan(s['free_recall'])
+    with pytest.raises(ValueError, match='known has shape'):
+        robot_map_summary(p, known[:, :4], truth, spec, [])
+    with pytest.raises(ValueError, match='probability has shape'):
+        robot_map_summary(p[:3], known, truth, spec, [])
