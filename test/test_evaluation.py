@@ -149,7 +149,7 @@ def test_navigation_metrics_refuse_bad_input():
 
 
 def _robot_map():
-    """A 1 m grid, 8 x 6 cells: a wall two cells thick at x = 6-7, the sensors left of it."""
+    """Make a 1 m grid, 8 x 6 cells: a wall two cells thick at x = 6-7, sensors left of it."""
     spec = GridSpec(1.0, 8, 6, 0.0, 0.0)
     truth = np.zeros((6, 8), bool)
     truth[:, 6:] = True
