@@ -1,4 +1,4 @@
-"""The mapper's parameters read from a parameter file, as map_from_bag reads them; no rclpy.init."""
+"""The mapper's parameters from a parameter file, as map_from_bag reads them; no rclpy.init."""
 
 import math
 import os

@@ -35,7 +35,8 @@ class BringupMonitor(Node):
         self.mode = d('mode', 'sweep', f'What the bring-up runs, one of {MODES}')
         if self.mode not in MODES:
             raise ParameterError(f"parameter 'mode' is {self.mode!r}; allowed: {MODES}")
-        self.scene_file = d('scene_file', '', 'Scene of the ground truth; empty = the demo\'s') or (
+        self.scene_file = d('scene_file', '', 'Scene of the ground truth; empty: the demo '
+                            'scene, or the apartment in robot mode') or (
             scene_file('apartment.yaml') if self.mode == 'robot' else default_scene_file())
         self.timeout = d('timeout', 120.0, 'Longest run, seconds', 1.0, 86400.0)
         self.stall_timeout = d('stall_timeout', 10.0, 'Seconds without a new reading at the '
