@@ -51,7 +51,7 @@ def test_bad_values_name_the_parameter(values, needle):
 
 
 def test_unknown_parameters_are_reported():
-    declare = FileParameters({'resolutoin': 0.05, 'sensors': {'names': ['a'],
-                                                             'a': {'presett': 'paper'}}})
+    sensors = {'names': ['a'], 'a': {'presett': 'paper'}}
+    declare = FileParameters({'resolutoin': 0.05, 'sensors': sensors})
     declare_mapper(declare)
     assert declare.unknown() == ['resolutoin', 'sensors.a.presett']
