@@ -8,7 +8,7 @@ import time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
-from occgrid_ism.evaluation import map_quality, navigation_metrics, near_cells, target_errors
+from occgrid_ism.evaluation import map_quality, robot_map_summary, target_errors
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.nodes.conversions import pose_xyyaw
 from occgrid_ism.nodes.parameters import declare, ParameterError
@@ -172,35 +172,6 @@ def _summarise(node):
     print(f'files: {os.path.join(node.out_dir, "map.yaml")} '
           f'{os.path.join(node.out_dir, "map.pgm")} {png}')
     return 0
-
-
-def robot_map_summary(probability, known, truth, spec, path):
-    """
-    Score a robot's map as a navigation stack reads it (the saved map's thresholds).
-
-    ``walls_found``: of the truly occupied cells next to a known, truly free cell (the faces of
-    walls and furniture on the side the sensors mapped), the share with a cell marked occupied
-    within two cells.
-    ``unsafe_free``: truly occupied known cells marked free, over the truly occupied known
-    cells. ``path_free``: cells the robot drove through marked free. ``free_recall`` and
-    ``false_occupied`` over the truly free known cells (navigation_metrics).
-    """
-    nav = navigation_metrics(probability, known, truth, ~truth, scored=known)
-    marked_occupied = known & (probability > 0.65)
-    in_view = truth & near_cells(known & ~truth)
-    found = in_view & near_cells(near_cells(marked_occupied))
-    on_path = np.zeros(truth.shape, dtype=bool)
-    for x, y, _ in path:
-        ix = int((x - spec.origin_x) / spec.resolution)
-        iy = int((y - spec.origin_y) / spec.resolution)
-        if 0 <= ix < spec.width and 0 <= iy < spec.height:
-            on_path[iy, ix] = True
-    path_free = (known & (probability < 0.196) & on_path).sum() / max(on_path.sum(), 1)
-    return {'known': int(known.sum()),
-            'walls_in_view': int(in_view.sum()),
-            'walls_found': float(found.sum() / max(in_view.sum(), 1)),
-            'unsafe_free': nav['unsafe_free'], 'path_free': float(path_free),
-            'free_recall': nav['free_recall'], 'false_occupied': nav['false_occupied']}
 
 
 if __name__ == '__main__':
