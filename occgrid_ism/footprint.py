@@ -62,6 +62,12 @@ class Footprint:
     def __len__(self):
         return int(self.cells.size)
 
+    def ring_counts(self):
+        """Count the cells of each ring index (``n_rings`` counts), cached."""
+        if 'ring_counts' not in self._cache:
+            self._cache['ring_counts'] = np.bincount(self.ring, minlength=self.n_rings)
+        return self._cache['ring_counts']
+
     @property
     def n_rings(self):
         """Count ring indices (``len(ring_range)``), some of which may hold no cell."""
@@ -258,6 +264,106 @@ def _candidate_cells(grid_spec, x0, y0, yaw, half, r_max):
     return np.arange(total) + offset, np.repeat(rows, counts)
 
 
+class _DiscFootprint(Footprint):
+    """
+    The footprint of a :class:`FootprintDisc` at one yaw: its cells now, the rest when asked.
+
+    A moving sensor's exact ISM needs the cells, how many each ring holds (``ring_size``) and
+    each cell's chi-mass, which :meth:`detection_mass` takes from one CDF per cross-section edge.
+    The rings, bearings and cross sections of the cells are computed if something asks for them,
+    and then once; they are those :class:`Footprint` would hold, value for value.
+    """
+
+    def __init__(self, disc, idx, ring_size, past, axis, half, cells):
+        self.cells = cells
+        self.ring_range = disc.ring_range
+        self.ring_size = ring_size
+        self._cache = {}
+        self._disc, self._idx, self._past = disc, idx, past
+        self._axis, self._half = axis, half
+        self._ring = self._bearing = self._sections = None
+
+    def ring_counts(self):
+        """Count the cells of each ring index."""
+        return self.ring_size
+
+    @property
+    def ring(self):
+        """Range-bin index of each cell."""
+        if self._ring is None:
+            self._ring = np.repeat(np.arange(self.ring_size.size), self.ring_size)
+        return self._ring
+
+    @property
+    def bearing(self):
+        """Bearing of each cell centre in the sensor frame, radians."""
+        if self._bearing is None:
+            bearing = self._disc._theta[self._idx]
+            bearing -= self._axis
+            if self._past is not None:
+                bearing += self._past * (2.0 * np.pi)
+            self._bearing = bearing
+        return self._bearing
+
+    def _cross_sections(self):
+        """``cs_lo`` of every cell, and which cells end their ring with which ``cs_hi``."""
+        if self._sections is None:
+            b = self.bearing
+            lo = np.empty(b.size)
+            np.add(b[1:], b[:-1], out=lo[1:])     # midpoints to the cell before, in the ring
+            lo[1:] *= 0.5
+            end = np.add.accumulate(self.ring_size)
+            held = self.ring_size > 0
+            last = end[held] - 1
+            first = last - (self.ring_size[held] - 1)
+            # The ring's ends reach out to the angular extent of its end cells.
+            lo[first] = b[first] + self._disc._ext_lo[self._idx[first]]
+            hi_last = b[last] + self._disc._ext_hi[self._idx[last]]
+            np.clip(lo, -self._half, self._half, out=lo)
+            np.clip(hi_last, -self._half, self._half, out=hi_last)
+            self._sections = lo, last, hi_last
+        return self._sections
+
+    @property
+    def cs_lo(self):
+        """Lower edge of each cell's cross section."""
+        return self._cross_sections()[0]
+
+    @property
+    def cs_hi(self):
+        """Upper edge of each cell's cross section: the next cell's lower edge in its ring."""
+        lo, last, hi_last = self._cross_sections()
+        hi = np.empty_like(lo)
+        hi[:-1] = lo[1:]
+        hi[last] = hi_last
+        return np.maximum(hi, lo, out=hi)
+
+    def detection_mass(self, model):
+        """Chi-mass of each cell's cross section under ``model`` (eq 16 terms), cached."""
+        key = ('mass', model.key())
+        if key not in self._cache:
+            lo, last, hi_last = self._cross_sections()
+            cdf = model.chi_cdf(lo)
+            mass = np.empty_like(cdf)
+            mass[:-1] = cdf[1:]                   # one CDF per edge: the next cell's lower one
+            mass[last] = model.chi_cdf(hi_last)
+            mass -= cdf
+            self._cache[key] = np.maximum(mass, 0.0, out=mass)
+        return self._cache[key]
+
+
+def _iota(n):
+    """Return ``np.arange(n)`` as a view of one shared read-only array (no allocation)."""
+    global _IOTA
+    if _IOTA.size < n:
+        _IOTA = np.arange(max(int(n), 2 * _IOTA.size))
+        _IOTA.flags.writeable = False
+    return _IOTA[:n]
+
+
+_IOTA = np.arange(0)
+
+
 class FootprintDisc:
     """
     Every cell a sensor at one sub-cell offset could see, for any yaw, on any grid.
@@ -269,6 +375,11 @@ class FootprintDisc:
     with the angular extent of each cell. A yaw's footprint is then one arc of every ring: no
     trigonometry per reading. Where an arc starts and ends, and where its sector edges fall,
     comes from a lookup table of each ring's bearings, so that a reading costs no binary search.
+
+    Cells are numbered by their place in the disc's tables: ring ``R`` holds places
+    ``pad_start[R]`` to ``pad_start[R] + ring_size[R] - 1``, and the place after them is a spare
+    (its bearing ``+inf`` ends the ring for the lookups, its offsets are 0). An arc is then one
+    run of places, and the place before or after a run can always be read.
 
     Parameters
     ----------
@@ -289,7 +400,7 @@ class FootprintDisc:
 
     @staticmethod
     def cells_for(resolution, r_max):
-        """Estimate how many cells a disc of radius ``r_max`` holds (about 50 bytes each)."""
+        """Estimate how many cells a disc of radius ``r_max`` holds (about 40 bytes each)."""
         return int(math.pi * (r_max / resolution + 1.0) ** 2)
 
     def __init__(self, resolution, offset, r_min, r_max, ring_width=None):
@@ -305,61 +416,70 @@ class FootprintDisc:
         self.n_rings = n_rings = int(math.floor(r_max / ring_width)) + 1
         self.ring_range = (np.arange(n_rings) + 0.5) * ring_width
         ring = np.minimum((r[sel_y, sel_x] / ring_width).astype(np.int64), n_rings - 1)
+        del r
         theta = np.arctan2(vy, vx)            # in (-pi, pi]: vy is never -0.0
         order = np.lexsort((theta, ring))
-        n = order.size
-        self.dx = steps[sel_x][order].astype(np.int32)
-        self.dy = steps[sel_y][order].astype(np.int32)
+        self._n = n = order.size
         vx, vy, theta, ring = vx[order], vy[order], theta[order], ring[order]
-        ext_lo, ext_hi = _corner_extents(vx, vy, resolution, theta)
-        # One spare element each, so that the index of the cell before a ring's first (-1) or
-        # after the disc's last (n) can be gathered; what it holds is never used.
-        self.theta = np.append(theta, 0.0)
-        self.ext_lo, self.ext_hi = np.append(ext_lo, 0.0), np.append(ext_hi, 0.0)
         rings = np.arange(n_rings)
         self.ring_start = np.searchsorted(ring, rings, 'left')
         self.ring_size = np.searchsorted(ring, rings, 'right') - self.ring_start
+        self.pad_start = self.ring_start + rings
+        place = np.arange(n) + ring           # each cell's place in the tables
+        size = n + n_rings
+        self.dx = np.zeros(size, np.int32)
+        self.dy = np.zeros(size, np.int32)
+        self.dx[place] = steps[sel_x][order]
+        self.dy[place] = steps[sel_y][order]
+        self._theta = np.full(size, np.inf)
+        self._theta[place] = theta
+        self._ext_lo, self._ext_hi = np.zeros(size), np.zeros(size)
+        self._ext_lo[place], self._ext_hi[place] = _corner_extents(vx, vy, resolution, theta)
+        del vx, vy
         # Bearing lookup. Ring R has bins_R + 1 entries of lut from offset_R on, and a bearing
         # x falls in entry floor((x + pi) * scale_R + offset_R): a monotonic function of x,
         # computed alike for cells and queries, that stays within the ring's entries for x in
-        # (-pi, pi] and just above. lut[e] is the position of e's first cell in theta_pad: the
-        # rings' thetas, each ring followed by +inf. Counting the cells of R below a bearing x
-        # is then lut at x's entry plus at most max_per_bin steps, which stop at the +inf.
+        # (-pi, pi] and just above. lut[e] counts the cells of R in the entries before e: a
+        # place relative to pad_start[R]. Counting the cells of R below a bearing x is then lut
+        # at x's entry plus at most max_per_bin steps, which stop at the spare's +inf.
         bins = np.maximum(np.ceil(self.ring_size * self.BINS_PER_CELL), 1).astype(np.int64)
         self._scale = bins / (2.0 * np.pi)
         self._lut_offset = (np.cumsum(bins + 1) - (bins + 1)).astype(float)
         entry = ((theta + np.pi) * self._scale[ring] + self._lut_offset[ring]).astype(np.int64)
         hist = np.bincount(entry, minlength=int((bins + 1).sum()))
         self.max_per_bin = int(hist.max()) if n else 0
-        self._lut = (np.cumsum(hist) - hist + np.repeat(rings, bins + 1)).astype(np.int32)
-        self._theta_pad = np.full(n + n_rings, np.inf)
-        self._theta_pad[np.arange(n) + ring] = theta
-        self._pad_start = self.ring_start + rings
+        lut = np.cumsum(hist) - hist - np.repeat(self.ring_start, bins + 1)
+        self._lut = lut.astype(np.uint16 if self.ring_size.max() < 1 << 16 else np.uint32)
         self._flat = {}
         self.bounds = ((int(self.dx.min()), int(self.dx.max()), int(self.dy.min()),
                         int(self.dy.max())) if n else (0, 0, 0, 0))
 
     def __len__(self):
-        return int(self.dx.size)
+        return self._n
+
+    def nbytes(self):
+        """Bytes held by the disc's tables (a flat-offset table per map width included)."""
+        return sum(v.nbytes for v in list(vars(self).values()) + list(self._flat.values())
+                   if isinstance(v, np.ndarray))
 
     def _count_below(self, x, inclusive_last):
         """
-        Count the cells of every ring with a bearing below each of ``x``.
+        Count the cells of every ring with a bearing below each of ``x``, as places.
 
         ``x`` is a list of bearings in ``(-pi, pi]``; a cell is below ``x`` if its ``theta < x``
         (``theta <= x`` for the last bearing when ``inclusive_last``). Returns an array of
-        shape ``(n_rings, len(x))``.
+        shape ``(len(x), n_rings)`` (rings along the contiguous axis): ``pad_start`` plus the
+        count.
         """
         if inclusive_last:
             x = x[:-1] + [math.nextafter(x[-1], math.inf)]
-        entry = np.array([v + math.pi for v in x])[None, :] * self._scale[:, None]
-        entry += self._lut_offset[:, None]
-        pos = self._lut[entry.astype(np.int64)]
-        x = np.array(x)
-        theta_pad = self._theta_pad
+        entry = np.multiply.outer([v + math.pi for v in x], self._scale)
+        entry += self._lut_offset
+        pos = self._lut[entry.astype(np.int64)] + self.pad_start
+        theta = self._theta
+        x = np.array(x)[:, None]
         for _ in range(self.max_per_bin):
-            pos += theta_pad[pos] < x
-        pos -= self._pad_start[:, None]
+            pos += theta[pos] < x
         return pos
 
     def _arcs(self, yaw, half, sectors):
@@ -368,12 +488,12 @@ class FootprintDisc:
 
         Returns
         -------
-        u : ndarray of int, shape (n_rings, sectors + 1)
-            Position of each edge in its ring, counted from the ring's first cell and unwrapped
-            past the ring's end (``theta`` wraps at the -x axis): the cells of sector ``m`` of
-            ring ``R`` are ``u[R, m] <= u < u[R, m + 1]``, modulo the ring's size.
+        p : ndarray of int, shape (sectors + 1, n_rings)
+            Place of each edge's first cell in its ring, unwrapped past the ring's end
+            (``theta`` wraps at the -x axis): the cells of sector ``m`` of ring ``R`` are
+            ``p[m, R] <= p < p[m + 1, R]``, less ``ring_size[R]`` past the ring's end.
         wraps : bool
-            Whether any ``u`` is past its ring's end.
+            Whether any ``p`` is past its ring's end.
         axis : float
             The FOV axis in the disc's bearings: a cell's bearing in the sensor frame is its
             ``theta - axis`` (plus 2 pi past the ring's end).
@@ -385,49 +505,51 @@ class FootprintDisc:
         step = 2.0 * half / sectors
         edge = [first + j * step for j in range(sectors)] + [first + 2.0 * half]
         wrapped = [e > math.pi for e in edge]
-        u = self._count_below([e - 2.0 * math.pi if w else e for e, w in zip(edge, wrapped)],
+        p = self._count_below([e - 2.0 * math.pi if w else e for e, w in zip(edge, wrapped)],
                               inclusive_last=True)
         if wrapped[-1]:
-            u += np.array(wrapped)[None, :] * self.ring_size[:, None]
-        return u, wrapped[-1], first + half
+            p[wrapped] += self.ring_size
+        return p, wrapped[-1], first + half
 
-    def _cells(self, u, wraps):
+    def _run(self, start, size, wraps):
         """
-        Disc indices of each ring's cells from ``u[:, 0]`` to ``u[:, -1]``, concatenated.
+        Places of each ring's ``size`` cells from ``start`` on, concatenated.
 
-        Returns the indices, the count per ring and, where the arcs wrap, whether each cell lies
-        past its ring's end (else ``None``).
+        Returns the places and, where the arcs wrap, whether each cell lies past its ring's
+        end (else ``None``).
         """
-        size = u[:, -1] - u[:, 0]
-        first = np.add.accumulate(size) - size
-        idx = np.arange(int(first[-1] + size[-1]) if size.size else 0)
-        idx += np.repeat(self.ring_start + u[:, 0] - first, size)
+        first = np.add.accumulate(size)
+        total = int(first[-1]) if size.size else 0
+        first -= size
+        idx = np.repeat(start - first, size)
+        idx += _iota(total)
         if not wraps:
-            return idx, size, None
-        past = idx >= np.repeat(self.ring_start + self.ring_size, size)
+            return idx, None
+        past = idx >= np.repeat(self.pad_start + self.ring_size, size)
         idx -= np.repeat(self.ring_size, size) * past
-        return idx, size, past
+        return idx, past
 
-    def _at(self, u, wraps):
-        """Disc index of ring positions ``u`` (as :meth:`_arcs` gives them) and their 2 pi."""
-        if not wraps:
-            return self.ring_start[:, None] + u, 0.0
-        size = np.maximum(self.ring_size, 1)[:, None]
-        past = u >= size
-        return self.ring_start[:, None] + u - size * past, past * (2.0 * np.pi)
+    def _at(self, p):
+        """Places of unwrapped places ``p`` (as :meth:`_arcs` gives them), and their 2 pi."""
+        past = p >= self.pad_start + self.ring_size
+        return p - self.ring_size * past, past * (2.0 * np.pi)
 
     def footprint_indices(self, yaw, half):
-        """Disc indices of the cells of the footprint at ``yaw``, in footprint order."""
-        return self._cells(*self._arcs(yaw, half, 1)[:2])[0]
+        """Places of the cells of the footprint at ``yaw``, in footprint order."""
+        p = self._arcs(yaw, half, 1)[0]
+        return self._run(p[0], p[1] - p[0], True)[0]
 
     def flat_cells(self, idx, width):
-        """Offsets ``dy * width + dx`` of disc cells ``idx`` from the sensor's cell."""
+        """Offsets ``dy * width + dx`` (int64) of the disc's cells at places ``idx``."""
         flat = self._flat.get(width)
         if flat is None:
             if len(self._flat) >= 2:              # a map that grows changes its width
                 self._flat.clear()
-            flat = self._flat[width] = self.dy.astype(np.int64) * width + self.dx
-        return flat[idx]
+            flat = self.dy.astype(np.int64) * width + self.dx
+            if self._n and np.abs(flat).max() < 1 << 31:
+                flat = flat.astype(np.int32)
+            self._flat[width] = flat
+        return flat[idx].astype(np.int64, copy=False)
 
     def sector_groups(self, yaw, half, sectors, model):
         """
@@ -441,25 +563,35 @@ class FootprintDisc:
         Returns
         -------
         idx : ndarray of int
-            Disc indices of the footprint's cells, in footprint order (by ring, then sector).
+            Places of the footprint's cells, in footprint order (by ring, then sector).
         count, mass : ndarray, shape (n_rings, sectors)
-            Cells and chi-mass ``d`` of each sector-ring ``w_m^R``, empty ones included.
+            Cells and chi-mass ``d`` of each sector-ring ``w_m^R``, empty ones included: views
+            of arrays whose rings run along the contiguous axis (``count.T`` is contiguous).
 
         """
-        u, wraps, axis = self._arcs(yaw, half, sectors)
-        idx = self._cells(u, wraps)[0]
-        after, turn = self._at(u, wraps)
-        before, turn_before = self._at(u - 1, wraps)
-        theta_after = self.theta[after] + turn
-        theta_before = self.theta[before] + turn_before
-        edge = np.where(u == u[:, :1], theta_after + self.ext_lo[after],
-                        np.where(u == u[:, -1:], theta_before + self.ext_hi[before],
-                                 0.5 * (theta_after + theta_before)))
+        p, wraps, axis = self._arcs(yaw, half, sectors)
+        p0, pn = p[0], p[-1]
+        idx = self._run(p0, pn - p0, wraps)[0]
+        theta = self._theta
+        if wraps:
+            after, turn = self._at(p)
+            before, turn_before = self._at(p - 1)
+            theta_after = theta[after]
+            theta_after += turn
+            theta_before = theta[before]
+            theta_before += turn_before
+        else:
+            after, before = p, p - 1
+            theta_after, theta_before = theta[after], theta[before]
+        edge = theta_after + theta_before
+        edge *= 0.5
+        np.copyto(edge, theta_before[-1] + self._ext_hi[before[-1]], where=p == pn)
+        np.copyto(edge, theta_after[0] + self._ext_lo[after[0]], where=p == p0)
         edge -= axis
         cdf = model.chi_cdf(edge)
-        mass = cdf[:, 1:] - cdf[:, :-1]
+        mass = cdf[1:] - cdf[:-1]
         np.maximum(mass, 0.0, out=mass)
-        return idx, u[:, 1:] - u[:, :-1], mass
+        return idx, (p[1:] - p[:-1]).T, mass.T
 
     def footprint(self, yaw, half, width):
         """
@@ -473,17 +605,12 @@ class FootprintDisc:
             Cell offsets of each cell of the footprint.
 
         """
-        u, wraps, axis = self._arcs(yaw, half, 1)
-        idx, size, past = self._cells(u, wraps)
+        p, wraps, axis = self._arcs(yaw, half, 1)
+        size = p[1] - p[0]
+        idx, past = self._run(p[0], size, wraps)
         if idx.size == 0:
             empty = np.empty(0, np.int64)
             return Footprint(empty, empty, np.empty(0), np.empty(0), np.empty(0),
                              self.ring_range), empty, empty
-        ring = np.repeat(np.arange(self.n_rings), size)
-        bearing = self.theta[idx] - axis
-        if past is not None:
-            bearing += past * (2.0 * np.pi)
-        cs_lo, cs_hi = _cross_sections(ring, bearing, half, lambda first: self.ext_lo[idx[first]],
-                                       lambda last: self.ext_hi[idx[last]])
-        fp = Footprint(self.flat_cells(idx, width), ring, bearing, cs_lo, cs_hi, self.ring_range)
+        fp = _DiscFootprint(self, idx, size, past, axis, half, self.flat_cells(idx, width))
         return fp, self.dx[idx], self.dy[idx]

@@ -31,6 +31,7 @@ __all__ = ['exact_ism', 'sectoral_ism', 'brute_force_ism', 'ism_groups', 'prepar
            'IsmPlan']
 
 _TINY = 1e-300
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 def _check_prior(prior, n):
@@ -190,7 +191,7 @@ class IsmPlan:
         self.min_log_e = float(log_e_item.min()) if log_e_item.size else 0.0
         self.inv_e = np.exp(self.min_log_e - log_e_item)
         self.n_items = int(item_ring.size)
-        self._coef = np.empty((3 if uniform else 4, n_rings))
+        self._form = 'items' if uniform else 'general'
 
     @classmethod
     def sector_rings(cls, model, ring_range, count, mass, prior, cell_item=None):
@@ -203,56 +204,118 @@ class IsmPlan:
         ``cell_item`` gives each cell's flat table index. With ``q = log(1 - P)`` for the prior
         ``P``, a sector-ring of ``n`` cells is empty with probability ``E = exp(n q)``, and
         ``E / (1 - P)`` once one of its cells is forced empty: that makes the plan the general
-        one's, by whole-table operations instead of per-group bookkeeping.
+        one's, by whole-table operations instead of per-group bookkeeping. ``1 - E`` comes from
+        a table over ``n`` (one per prior, shared), not from a transcendental per sector-ring.
         """
         plan = cls.__new__(cls)
         p = float(prior)
         q = math.log1p(-p)
         n_rings = int(ring_range.size)
-        d_g = mass
-        o_g = -np.expm1(count * q)
+        count, mass = count.T, mass.T         # (B, n_rings): whole rows of rings at a time
+        ring_count = count.sum(axis=0)
+        cum = np.add.accumulate(ring_count)
+        table = _occupied_table(q, int(cum[-1]) + 1 if n_rings else 1)
+        o_g = table[count]                    # -expm1(count q)
         e_g = 1.0 - o_g
-        across = np.ones(count.shape[1])       # sums across a ring's sectors, as products
-        ring_count = count @ across
         log_e_r = ring_count * q
-        d_r = (d_g * o_g) @ across
+        o_g *= mass
+        d_r = o_g.sum(axis=0)
         # P1_R (eq 21, 33): every ring before R empty.
-        log_p1 = (np.add.accumulate(ring_count) - ring_count) * q
+        cum -= ring_count
+        log_p1 = cum * q
         plan.log_p1_end = float(log_p1[-1] + log_e_r[-1]) if n_rings else 0.0
         plan._set_ring_terms(model, ring_range, log_p1)
-        plan.p1_w_miss = plan.p1 * np.maximum(-np.expm1(log_e_r) - d_r, 0.0)
+        w_miss = table[ring_count]
+        w_miss -= d_r
+        np.maximum(w_miss, 0.0, out=w_miss)
+        w_miss *= plan.p1
+        plan.p1_w_miss = w_miss
         plan.w_hit = d_r
-        de = d_g * e_g
-        plan.h = (de + d_r[:, None]).reshape(-1)
-        plan.m = np.maximum(d_r[:, None] - de * (p / (1.0 - p)), 0.0).reshape(-1)
-        plan.miss_keep = -np.expm1(log_e_r - q)
+        de = np.multiply(mass, e_g, out=e_g)
+        plan.h = de + d_r
+        de *= p / (1.0 - p)
+        plan.m = np.subtract(d_r, de, out=de)
+        np.maximum(plan.m, 0.0, out=plan.m)
+        log_e_r -= q
+        plan.miss_keep = -np.expm1(log_e_r, out=log_e_r)
         plan.min_log_e = q
         plan.uniform = True
-        plan.ring_items = count.shape[1]      # one item per table entry, B per ring
+        plan._form = 'table'
+        plan.ring_items = count.shape[0]      # one item per table entry, B per ring
         plan.n_items = int(count.size)
-        plan.n_cells = int(ring_count.sum())
+        plan.n_cells = int(cum[-1] + ring_count[-1]) if n_rings else 0
         if cell_item is None:
-            plan.cell_run, plan.cell_item = count.reshape(-1), None
+            plan.cell_run, plan.cell_item = count.T.reshape(-1), None
         else:
             plan.cell_run, plan.cell_item = None, cell_item
-        plan._coef = np.empty((3, n_rings))
+        return plan
+
+    @classmethod
+    def cells(cls, model, ring_range, ring_size, mass, prior):
+        """
+        Prepare the exact ISM (eq 24, 29) of a uniform prior: every cell its own item.
+
+        ``ring_size`` counts the cells of each ring index, ``mass`` is each cell's chi-mass
+        ``d_i`` (cells sorted by ring). With the prior ``P``, ``E = 1 - P`` and ``O = P``, a
+        ring ``R`` of ``n_R`` cells is empty with probability ``E^n_R`` and holds the expected
+        detection mass ``D_R = O sum d_i``; forcing cell ``i`` occupied makes it
+        ``h_i = D_R + E d_i``, forcing it empty ``m_i = D_R - O d_i``. Both are affine in
+        ``d_i`` with per-ring coefficients, so a reading costs per cell two affine terms, a
+        division and a logarithm (:meth:`cell_llr`), and nothing here is per cell but one sum
+        per ring. ``m_i >= 0`` holds in floating point too, since ``sum d >= d_i``.
+        """
+        plan = cls.__new__(cls)
+        q = math.log1p(-float(prior))
+        n_rings = int(ring_range.size)
+        o_cell, e_cell = -math.expm1(q), math.exp(q)
+        held = np.flatnonzero(ring_size)
+        ring_mass = np.zeros(n_rings)
+        if held.size:
+            start = np.add.accumulate(ring_size) - ring_size
+            ring_mass[held] = np.add.reduceat(mass, start[held])
+        d_r = ring_mass
+        d_r *= o_cell
+        cum = np.add.accumulate(ring_size)
+        log_e_r = ring_size * q
+        cum -= ring_size
+        log_p1 = cum * q
+        plan.log_p1_end = float(log_p1[-1] + log_e_r[-1]) if n_rings else 0.0
+        plan._set_ring_terms(model, ring_range, log_p1)
+        table = _occupied_table(q, int(ring_size.max()) + 1 if n_rings else 1)
+        w_miss = table[ring_size]
+        w_miss -= d_r
+        np.maximum(w_miss, 0.0, out=w_miss)
+        w_miss *= plan.p1
+        plan.p1_w_miss = w_miss
+        plan.w_hit = d_r
+        log_e_r -= q
+        plan.miss_keep = -np.expm1(log_e_r, out=log_e_r)
+        plan.min_log_e = q
+        plan.uniform = True
+        plan._form = 'cells'
+        plan._d = mass
+        plan._e_o = (e_cell, -o_cell)
+        plan.ring_items = ring_size
+        plan.n_items = plan.n_cells = int(mass.size)
+        plan.cell_run = plan.cell_item = None
         return plan
 
     def _set_ring_terms(self, model, ring_range, log_p1):
         """Keep eq 7's ring terms, P1 folded in: log(P1_R / sigma_R / sqrt(2 pi)), 1 / sigma_R."""
-        sigma = model.sigma(ring_range)
         self._log_miss_density = model.log_miss_density
         self.ring_range = ring_range
         self.n_rings = int(ring_range.size)
-        self.inv_sigma = 1.0 / sigma
-        self.log_norm = log_p1 - np.log(sigma) - 0.5 * math.log(2.0 * math.pi)
+        self.inv_sigma, log_sigma = _ring_constants(model, ring_range)
+        self.log_norm = log_p1 - log_sigma
+        self.log_norm -= _LOG_SQRT_2PI
         self.p1 = np.exp(log_p1)
 
     def _ring_terms(self, z):
         """``C, B, A, Q / min E`` per ring on one common scale, or ``None`` if z is impossible."""
         u = (z - self.ring_range) * self.inv_sigma
         u *= u
-        log_a = self.log_norm - 0.5 * u
+        u *= -0.5
+        log_a = np.add(u, self.log_norm, out=u)
         lb = self._log_miss_density(z)
         # log_p1 is 0 at the first ring, so lb is the largest miss term.
         top = max(float(log_a.max()), lb)
@@ -280,41 +343,104 @@ class IsmPlan:
 
     def item_llr(self, z):
         """Log-likelihood ratio per item (group or cell) for reading ``z``."""
+        return self._item_llr(z).reshape(-1)
+
+    def _item_llr(self, z):
+        """:meth:`item_llr`, for a sector-ring table as an ``(n_rings, B)`` view."""
         terms = self._ring_terms(z)
         if terms is None:
             # No configuration can produce z (its density underflows everywhere): no evidence.
             return np.zeros(self.n_items)
         c, b, a, q = terms
-        coef = self._coef
-        if self.uniform:
-            np.add(c, b, out=coef[0])
-            np.subtract(a, b, out=coef[1])
-            np.multiply(b, self.miss_keep, out=coef[2])
-            coef[2] += c
-            coef[2] += q
-            k = np.repeat(coef, self.ring_items, axis=1)
-            x = k[1] * self.h
-            x += k[0]
-            y = k[1] * self.m
-            y += k[2]
-        else:
-            coef[0], coef[1], coef[2], coef[3] = c, b, a, q
+        form = self._form
+        if form == 'general':
+            coef = np.stack((c, b, a, q))
             k = np.repeat(coef, self.ring_items, axis=1)
             x = k[0] + k[1] * self.one_minus_h + k[2] * self.h
             y = k[0] + k[1] * self.w + k[2] * self.m + k[3] * self.inv_e
+        else:
+            # p(z|o) = C + B + (A - B) h and p(z|e) = C + B miss_keep + Q + (A - B) m.
+            k0 = c + b
+            k1 = np.subtract(a, b, out=a)
+            k2 = np.multiply(b, self.miss_keep, out=b)
+            k2 += c
+            k2 += q
+            if form == 'table':
+                x = k1 * self.h                   # (B, n_rings)
+                x += k0
+                y = k1 * self.m
+                y += k2
+            elif form == 'items':
+                k = np.repeat(np.stack((k0, k1, k2)), self.ring_items, axis=1)
+                x = k[1] * self.h
+                x += k[0]
+                y = k[1] * self.m
+                y += k[2]
+            else:
+                # Cells: h = D + E d and m = D - O d, so x = k0 + k1 D + k1 E d, and y alike.
+                d_r = self.w_hit
+                coef = np.empty((4, self.n_rings))
+                np.multiply(k1, d_r, out=coef[0])
+                np.add(coef[0], k2, out=coef[2])
+                coef[0] += k0
+                np.multiply(k1, self._e_o[0], out=coef[1])
+                np.multiply(k1, self._e_o[1], out=coef[3])
+                k = np.repeat(coef, self.ring_items, axis=1)
+                x = np.multiply(k[1], self._d, out=k[1])
+                x += k[0]
+                y = np.multiply(k[3], self._d, out=k[3])
+                y += k[2]
         np.maximum(x, _TINY, out=x)
         np.maximum(y, _TINY, out=y)
         x /= y
-        return np.log(x, out=x)
+        llr = np.log(x, out=x)
+        return llr.T if form == 'table' else llr
 
     def cell_llr(self, z, dtype=np.float64):
         """Return the log-likelihood ratio of each cell for reading ``z`` (eq 2), in ``dtype``."""
-        llr = self.item_llr(z).astype(dtype, copy=False)
+        llr = self._item_llr(z).astype(dtype, order='C', copy=False).reshape(-1)
         if self.cell_run is not None:
             return np.repeat(llr, self.cell_run)
         if self.cell_item is not None:
             return llr[self.cell_item]
         return llr
+
+
+def _occupied_table(q, size):
+    """
+    Return ``-expm1(k q)`` for ``k = 0 .. size - 1`` at least, shared by every plan of ``q``.
+
+    With ``q = log(1 - P)``, entry ``k`` is the probability that ``k`` cells of prior ``P``
+    hold something. The table grows to the largest ``k`` asked for; a few priors are kept.
+    """
+    table = _OCCUPIED_TABLES.get(q)
+    if table is None or table.size < size:
+        grown = max(int(size), 256 if table is None else 2 * table.size)
+        table = -np.expm1(np.arange(grown) * q)
+        table.flags.writeable = False
+        if q not in _OCCUPIED_TABLES and len(_OCCUPIED_TABLES) >= 8:
+            _OCCUPIED_TABLES.pop(next(iter(_OCCUPIED_TABLES)))
+        _OCCUPIED_TABLES[q] = table
+    return table
+
+
+_OCCUPIED_TABLES = {}
+
+
+def _ring_constants(model, ring_range):
+    """``1 / sigma_R`` and ``log sigma_R`` of a model's rings, kept for the ring arrays seen."""
+    key = (model.key(), id(ring_range))
+    hit = _RING_CONSTANTS.get(key)
+    if hit is None or hit[0] is not ring_range:
+        sigma = model.sigma(ring_range)
+        hit = (ring_range, 1.0 / sigma, np.log(sigma))
+        if len(_RING_CONSTANTS) >= 64:
+            _RING_CONSTANTS.pop(next(iter(_RING_CONSTANTS)))
+        _RING_CONSTANTS[key] = hit
+    return hit[1], hit[2]
+
+
+_RING_CONSTANTS = {}
 
 
 def prepare_ism(model, footprint, prior, sectors=None):
@@ -337,6 +463,9 @@ def prepare_ism(model, footprint, prior, sectors=None):
     if key not in cache:
         if sectors is not None and key is not None:
             plan = _sector_ring_plan(model, footprint, float(prior), sectors)
+        elif key is not None:
+            plan = IsmPlan.cells(model, footprint.ring_range, footprint.ring_counts(),
+                                 footprint.detection_mass(model), float(prior))
         else:
             group_of_cell, group_ring, group_mass = ism_groups(footprint, model, sectors)
             plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
