@@ -195,6 +195,28 @@ def _corner_extents(vx, vy, resolution, theta):
     return ext_lo, ext_hi
 
 
+def _extreme_corners(vx, vy, resolution, theta):
+    """
+    Which corner of each cell gives :func:`_corner_extents` its low and its high extent.
+
+    Corner ``k = 2 i + j`` is the one at ``(sx, sy) = ((-0.5, 0.5)[i], (-0.5, 0.5)[j])`` cells
+    from the centre; returns ``k_lo + 4 k_hi`` as uint8 (the first such corner on a tie, whose
+    extent is the same value).
+    """
+    low, high = np.full(theta.shape, np.inf), np.full(theta.shape, -np.inf)
+    code = np.zeros(theta.shape, np.uint8)
+    beyond = np.empty(theta.shape, bool)
+    for k, (sx, sy) in enumerate(((-0.5, -0.5), (-0.5, 0.5), (0.5, -0.5), (0.5, 0.5))):
+        rel = _wrap(np.arctan2(vy + sy * resolution, vx + sx * resolution) - theta)
+        np.less(rel, low, out=beyond)
+        np.copyto(low, rel, where=beyond)
+        code[beyond] = k + (code[beyond] & 12)
+        np.greater(rel, high, out=beyond)
+        np.copyto(high, rel, where=beyond)
+        code[beyond] = 4 * k + (code[beyond] & 3)
+    return code
+
+
 def _cross_sections(ring, bearing, half, extent_lo, extent_hi):
     """
     Partition each ring's arc among its cells (sorted by ring, then bearing).
@@ -317,8 +339,9 @@ class _DiscFootprint(Footprint):
             last = end[held] - 1
             first = last - (self.ring_size[held] - 1)
             # The ring's ends reach out to the angular extent of its end cells.
-            lo[first] = b[first] + self._disc._ext_lo[self._idx[first]]
-            hi_last = b[last] + self._disc._ext_hi[self._idx[last]]
+            ext_lo, hi_last = self._disc._extents(self._idx[first], self._idx[last])
+            lo[first] = b[first] + ext_lo
+            hi_last += b[last]
             np.clip(lo, -self._half, self._half, out=lo)
             np.clip(hi_last, -self._half, self._half, out=hi_last)
             self._sections = lo, last, hi_last
@@ -400,7 +423,7 @@ class FootprintDisc:
 
     @staticmethod
     def cells_for(resolution, r_max):
-        """Estimate how many cells a disc of radius ``r_max`` holds (about 40 bytes each)."""
+        """Estimate how many cells a disc of radius ``r_max`` holds (about 26 bytes each)."""
         return int(math.pi * (r_max / resolution + 1.0) ** 2)
 
     def __init__(self, resolution, offset, r_min, r_max, ring_width=None):
@@ -433,9 +456,15 @@ class FootprintDisc:
         self.dy[place] = steps[sel_y][order]
         self._theta = np.full(size, np.inf)
         self._theta[place] = theta
-        self._ext_lo, self._ext_hi = np.zeros(size), np.zeros(size)
-        self._ext_lo[place], self._ext_hi[place] = _corner_extents(vx, vy, resolution, theta)
+        # Which corner of each cell is its lowest and its highest in bearing (eq 20's extent):
+        # the extents themselves are computed for a ring's end cells only, per reading.
+        self._corner = np.zeros(size, np.uint8)
+        self._corner[place] = _extreme_corners(vx, vy, resolution, theta)
         del vx, vy
+        half_cell = 0.5 * resolution
+        self._corner_x = np.array([-half_cell, -half_cell, half_cell, half_cell])
+        self._corner_y = np.array([-half_cell, half_cell, -half_cell, half_cell])
+        self._resolution = float(resolution)
         # Bearing lookup. Ring R has bins_R + 1 entries of lut from offset_R on, and a bearing
         # x falls in entry floor((x + pi) * scale_R + offset_R): a monotonic function of x,
         # computed alike for cells and queries, that stays within the ring's entries for x in
@@ -534,6 +563,39 @@ class FootprintDisc:
         past = p >= self.pad_start + self.ring_size
         return p - self.ring_size * past, past * (2.0 * np.pi)
 
+    def _extents(self, lo, hi):
+        """
+        Angular extents of the cells at places ``lo`` (low) and ``hi`` (high), as arrays.
+
+        The values of :func:`_corner_extents`, to the bit: the bearing of the cell's extreme
+        corner less the cell's, wrapped. A spare place gets a finite value, never used.
+        """
+        places = np.empty((2, lo.size), np.intp)
+        places[0], places[1] = lo, hi
+        code = self._corner[places]
+        code[1] >>= 2
+        code &= 3
+        code = code.astype(np.intp)
+        res, (ox, oy) = self._resolution, self.offset
+        vx = self.dx[places] + 0.5
+        vx -= ox
+        vx *= res
+        vx += self._corner_x[code]
+        vy = self.dy[places] + 0.5
+        vy -= oy
+        vy *= res
+        vy += self._corner_y[code]
+        ext = np.arctan2(vy, vx, out=vy)
+        ext -= np.minimum(self._theta[places], 4.0)       # a spare's +inf: any finite value
+        # _wrap's (ext + pi) % (2 pi) - pi, to the bit, for ext in (-2 pi, 2 pi): the modulo
+        # is exact there, a subtraction (Sterbenz) or one rounded addition.
+        ext += np.pi
+        two_pi = 2.0 * np.pi
+        np.subtract(ext, two_pi, out=ext, where=ext >= two_pi)
+        np.add(ext, two_pi, out=ext, where=ext < 0.0)
+        ext -= np.pi
+        return ext
+
     def footprint_indices(self, yaw, half):
         """Places of the cells of the footprint at ``yaw``, in footprint order."""
         p = self._arcs(yaw, half, 1)[0]
@@ -583,10 +645,13 @@ class FootprintDisc:
         else:
             after, before = p, p - 1
             theta_after, theta_before = theta[after], theta[before]
+        ext_lo, ext_hi = self._extents(after[0], before[-1])
         edge = theta_after + theta_before
         edge *= 0.5
-        np.copyto(edge, theta_before[-1] + self._ext_hi[before[-1]], where=p == pn)
-        np.copyto(edge, theta_after[0] + self._ext_lo[after[0]], where=p == p0)
+        ext_hi += theta_before[-1]
+        np.copyto(edge, ext_hi, where=p == pn)
+        ext_lo += theta_after[0]
+        np.copyto(edge, ext_lo, where=p == p0)
         edge -= axis
         cdf = model.chi_cdf(edge)
         mass = cdf[1:] - cdf[:-1]
