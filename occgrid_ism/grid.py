@@ -316,6 +316,10 @@ class LogOddsGrid:
         self.layout += 1
         return True
 
+    def count_observed(self):
+        """Count the cells marked observed (the cells readings touched)."""
+        return int(np.count_nonzero(self.observed))
+
     def memory(self):
         """Bytes held by the grid's arrays, by part (``cells``, ``cache``, ``spare``)."""
         spare = 0 if self._spare is None else sum(

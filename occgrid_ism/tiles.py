@@ -375,6 +375,10 @@ class TiledLogOddsGrid:
         """Observed marks of every cell, a bool array of ``width * height`` cells."""
         return self._dense(self._observed, False)
 
+    def count_observed(self):
+        """Count the cells marked observed (the cells readings touched)."""
+        return int(np.count_nonzero(self._observed[:self.tiles * self._area]))
+
     def flat_index(self, gx, gy):
         """Flat indices of cells ``(gx, gy)`` (arrays or numbers) in this grid's layout."""
         return np.asarray(gy) * self.stride + np.asarray(gx)

@@ -276,3 +276,30 @@ def test_rounding_edges_in_the_test_are_edges():
     assert straddle.sum() > 80
     tiny = np.float32([np.nextafter(np.float32(0.01), np.float32(0)), np.float32(0.01)])
     assert list(_reference_occupancy(tiny, np.ones(2, bool))[1]) == [False, True]
+
+
+@pytest.mark.parametrize('chunk', [7, 1 << 18])
+def test_published_data_is_the_conversion_to_the_bit_and_converts_changed_runs(monkeypatch,
+                                                                               chunk):
+    from occgrid_ism import grid as grid_module
+    monkeypatch.setattr(grid_module, 'CHUNK_CELLS', chunk)
+    spec = GridSpec(0.05, 53, 37)
+    grid = LogOddsGrid(spec)
+    rng = np.random.default_rng(chunk)
+    boundary = _boundary_log_odds()
+    values = rng.uniform(grid.log_odds_min, grid.log_odds_max, spec.size).astype(np.float32)
+    values[:boundary.size] = boundary
+    grid.log_odds[:] = values[rng.permutation(spec.size)]
+    grid.observed[:] = rng.random(spec.size) < 0.7
+    data = grid.published_data()                  # made from what the map holds
+    assert bytes(data) == _reference_occupancy(grid.log_odds, grid.observed)[0].tobytes()
+    assert grid.published_data() is data and grid.converted_cells == 0
+    for _ in range(5):
+        cells = rng.choice(spec.size, 40, replace=False)
+        grid.update(cells, rng.normal(0.0, 2.0, cells.size))
+        runs = set((cells // 64).tolist())
+        assert bytes(grid.published_data()) == _reference_occupancy(
+            grid.log_odds, grid.observed)[0].tobytes()
+        assert grid.converted_cells == sum(min(64, spec.size - 64 * r) for r in runs)
+    grid.reset()
+    assert set(bytes(grid.published_data())) == {255} and grid.converted_cells == 0

@@ -65,6 +65,7 @@ def test_tiles_are_allocated_where_cells_were_touched_and_nowhere_else():
     touched_tiles = len(set(zip((gx // 64).tolist(), (gy // 64).tolist())))
     assert touched_tiles > 10
     assert mapper.grid.tiles == touched_tiles
+    assert mapper.grid.count_observed() == gx.size
     assert mapper.grid.memory()['cells'] == touched_tiles * 64 * 64 * 5
     assert mapper.grid.memory()['cells'] < 0.01 * spec.size * 5
     mapper.reset()
@@ -218,5 +219,6 @@ def test_dense_and_tiled_grids_answer_the_same_interface():
                  TiledLogOddsGrid(GridSpec(0.1, 30, 20), tile_size=8)):
         for name in ('update', 'locate', 'reset', 'occupancy_data', 'known', 'probability',
                      'published_data', 'memory', 'stride', 'generation', 'layout', 'dtype',
-                     'converted_cells', 'spec', 'log_odds_min', 'log_odds_max'):
+                     'converted_cells', 'spec', 'log_odds_min', 'log_odds_max',
+                     'count_observed'):
             assert hasattr(grid, name), (type(grid).__name__, name)
