@@ -11,6 +11,7 @@ chi-mass of the arc it covers.
 import math
 
 import numpy as np
+from occgrid_ism import kernels
 
 __all__ = ['Footprint', 'FootprintDisc']
 
@@ -364,6 +365,13 @@ class _DiscFootprint(Footprint):
     def detection_mass(self, model):
         """Chi-mass of each cell's cross section under ``model`` (eq 16 terms), cached."""
         key = ('mass', model.key())
+        if key not in self._cache and kernels.enabled():
+            disc, past = self._disc, self._past
+            self._cache[key] = kernels.kernels().cell_masses(
+                disc._theta, self._idx, np.zeros(1, bool) if past is None else past,
+                past is not None, self.ring_size, self._axis, self._half,
+                1.0 / model.sigma_star, disc._corner, disc.dx, disc.dy, disc._corner_x,
+                disc._corner_y, disc._resolution, disc.offset[0], disc.offset[1])
         if key not in self._cache:
             lo, last, hi_last = self._cross_sections()
             cdf = model.chi_cdf(lo)
@@ -601,8 +609,8 @@ class FootprintDisc:
         p = self._arcs(yaw, half, 1)[0]
         return self._run(p[0], p[1] - p[0], True)[0]
 
-    def flat_cells(self, idx, width):
-        """Offsets ``dy * width + dx`` (int64) of the disc's cells at places ``idx``."""
+    def flat_cells(self, idx, width, base=0):
+        """Flat offsets ``dy * width + dx`` plus ``base`` (int64) of the cells at ``idx``."""
         flat = self._flat.get(width)
         if flat is None:
             if len(self._flat) >= 2:              # a map that grows changes its width
@@ -611,7 +619,12 @@ class FootprintDisc:
             if self._n and np.abs(flat).max() < 1 << 31:
                 flat = flat.astype(np.int32)
             self._flat[width] = flat
-        return flat[idx].astype(np.int64, copy=False)
+        if kernels.enabled():
+            return kernels.kernels().gather_flat(flat, idx, base)
+        cells = flat[idx].astype(np.int64, copy=False)
+        if base:
+            cells += base
+        return cells
 
     def sector_groups(self, yaw, half, sectors, model):
         """
@@ -631,6 +644,8 @@ class FootprintDisc:
             of arrays whose rings run along the contiguous axis (``count.T`` is contiguous).
 
         """
+        if kernels.enabled():
+            return self._sector_groups_compiled(yaw, half, sectors, model)
         p, wraps, axis = self._arcs(yaw, half, sectors)
         p0, pn = p[0], p[-1]
         idx = self._run(p0, pn - p0, wraps)[0]
@@ -658,7 +673,25 @@ class FootprintDisc:
         np.maximum(mass, 0.0, out=mass)
         return idx, (p[1:] - p[:-1]).T, mass.T
 
-    def footprint(self, yaw, half, width):
+    def _sector_groups_compiled(self, yaw, half, sectors, model):
+        """:meth:`sector_groups` by the compiled kernel (:mod:`occgrid_ism.kernels`)."""
+        first = math.remainder(yaw - half, 2.0 * math.pi)
+        if first == -math.pi:
+            first = math.pi
+        step = 2.0 * half / sectors
+        edge = [first + j * step for j in range(sectors)] + [first + 2.0 * half]
+        wrapped = [e > math.pi for e in edge]
+        x = [e - 2.0 * math.pi if w else e for e, w in zip(edge, wrapped)]
+        x[-1] = math.nextafter(x[-1], math.inf)
+        idx, count, mass = kernels.kernels().sector_table(
+            np.array([v + math.pi for v in x]), np.array(x), np.array(wrapped), self._scale,
+            self._lut_offset, self._lut, self.pad_start, self.ring_size, self._theta,
+            self.max_per_bin, self._corner, self.dx, self.dy, self._corner_x, self._corner_y,
+            self._resolution, self.offset[0], self.offset[1], first + half, model.fov / 2.0,
+            1.0 / model.sigma_star)
+        return idx, count.T, mass.T
+
+    def footprint(self, yaw, half, width, offsets=True):
         """
         Return the footprint of a sensor at ``yaw`` with a FOV of ``2 half``.
 
@@ -667,7 +700,7 @@ class FootprintDisc:
         footprint : Footprint
             Its ``cells`` are offsets ``dy * width + dx`` from the sensor's cell.
         dx, dy : ndarray of int
-            Cell offsets of each cell of the footprint.
+            Cell offsets of each cell of the footprint (``None`` unless ``offsets``).
 
         """
         p, wraps, axis = self._arcs(yaw, half, 1)
@@ -678,4 +711,6 @@ class FootprintDisc:
             return Footprint(empty, empty, np.empty(0), np.empty(0), np.empty(0),
                              self.ring_range), empty, empty
         fp = _DiscFootprint(self, idx, size, past, axis, half, self.flat_cells(idx, width))
+        if not offsets:
+            return fp, None, None
         return fp, self.dx[idx], self.dy[idx]

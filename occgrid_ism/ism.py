@@ -25,6 +25,7 @@ the log domain, since a footprint holds thousands of cells.
 import math
 
 import numpy as np
+from occgrid_ism import kernels
 from scipy.special import logsumexp
 
 __all__ = ['exact_ism', 'sectoral_ism', 'brute_force_ism', 'ism_groups', 'prepare_ism',
@@ -212,6 +213,8 @@ class IsmPlan:
         q = math.log1p(-p)
         n_rings = int(ring_range.size)
         count, mass = count.T, mass.T         # (B, n_rings): whole rows of rings at a time
+        if kernels.enabled() and n_rings and cell_item is None:
+            return plan._compiled_table(model, ring_range, count, mass, p, q)
         ring_count = count.sum(axis=0)
         cum = np.add.accumulate(ring_count)
         table = _occupied_table(q, int(cum[-1]) + 1 if n_rings else 1)
@@ -244,11 +247,32 @@ class IsmPlan:
         plan.ring_items = count.shape[0]      # one item per table entry, B per ring
         plan.n_items = int(count.size)
         plan.n_cells = int(cum[-1] + ring_count[-1]) if n_rings else 0
+        plan._count = count
         if cell_item is None:
             plan.cell_run, plan.cell_item = count.T.reshape(-1), None
         else:
             plan.cell_run, plan.cell_item = None, cell_item
         return plan
+
+    def _compiled_table(self, model, ring_range, count, mass, p, q):
+        """:meth:`sector_rings` by the compiled kernel (:mod:`occgrid_ism.kernels`)."""
+        count, mass = np.ascontiguousarray(count), np.ascontiguousarray(mass)
+        self._log_miss_density = model.log_miss_density
+        self.ring_range, self.n_rings = ring_range, int(ring_range.size)
+        self.inv_sigma, log_sigma = _ring_constants(model, ring_range)
+        table = _occupied_table(q, int(count.sum()) + 1)
+        (self.p1, self.log_norm, self.w_hit, self.p1_w_miss, self.miss_keep, self.h, self.m,
+         self.log_p1_end, n_cells) = kernels.kernels().table_plan(
+            count, mass, q, p / (1.0 - p), table, log_sigma, _LOG_SQRT_2PI)
+        self.min_log_e = q
+        self.uniform = True
+        self._form = 'table'
+        self.ring_items = count.shape[0]
+        self.n_items = int(count.size)
+        self.n_cells = int(n_cells)
+        self._count = count
+        self.cell_run, self.cell_item = count.T.reshape(-1), None
+        return self
 
     @classmethod
     def cells(cls, model, ring_range, ring_size, mass, prior):
@@ -398,12 +422,27 @@ class IsmPlan:
 
     def cell_llr(self, z, dtype=np.float64):
         """Return the log-likelihood ratio of each cell for reading ``z`` (eq 2), in ``dtype``."""
+        if kernels.enabled() and np.dtype(dtype) == np.float32 and (
+                self._form == 'cells' or (self._form == 'table' and self.cell_run is not None)):
+            return self._cell_llr_compiled(z)
         llr = self._item_llr(z).astype(dtype, order='C', copy=False).reshape(-1)
         if self.cell_run is not None:
             return np.repeat(llr, self.cell_run)
         if self.cell_item is not None:
             return llr[self.cell_item]
         return llr
+
+    def _cell_llr_compiled(self, z):
+        """:meth:`cell_llr` in float32 by the compiled kernels (:mod:`occgrid_ism.kernels`)."""
+        space = kernels.kernels()
+        terms = (float(z), self.ring_range, self.inv_sigma, self.log_norm,
+                 float(self._log_miss_density(float(z))), self.p1, self.w_hit, self.p1_w_miss,
+                 self.log_p1_end, self.min_log_e, self.miss_keep)
+        if self._form == 'cells':
+            return space.cells_llr(*terms, self.ring_items, self._d, self._e_o[0],
+                                   self._e_o[1])
+        return space.table_llr(*terms, np.ascontiguousarray(self.h),
+                               np.ascontiguousarray(self.m), np.ascontiguousarray(self._count))
 
 
 def _occupied_table(q, size):

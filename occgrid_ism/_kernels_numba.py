@@ -1,0 +1,286 @@
+"""
+The numba kernels of :mod:`occgrid_ism.kernels` (imported by :func:`~occgrid_ism.kernels.enable`).
+
+Each mirrors one numpy step of the moving-sensor path, expression for expression (see the
+comments); :mod:`occgrid_ism.kernels` says where they are used and how far their results agree.
+"""
+
+import math
+
+import llvmlite.binding
+import numba
+from numba.extending import get_cython_function_address
+import numpy as np
+
+NDTR_SYMBOL = 'occgrid_ism_scipy_special_ndtr'
+
+njit = numba.njit(cache=True, nogil=True)
+# scipy's own _ndtr (what SensorModel._chi_cdf calls), linked by name so that the compiled
+# code can be cached: the address is bound again in every process before a load.
+llvmlite.binding.add_symbol(NDTR_SYMBOL, get_cython_function_address(
+    'scipy.special.cython_special', '__pyx_fuse_1ndtr'))
+_ndtr_c = numba.types.ExternalFunction(NDTR_SYMBOL, numba.float64(numba.float64, numba.intc))
+pi, two_pi = math.pi, 2.0 * math.pi
+
+
+@njit
+def _ndtr(x):
+    """scipy.special.ndtr of a float."""
+    return _ndtr_c(x, 0)
+
+
+@njit
+def _chi_cdf(angle, half, inv_sigma):
+    """SensorModel.chi_cdf of one angle."""
+    return _ndtr(max(min(angle, half), -half) * inv_sigma)
+
+
+@njit
+def _extent(place, high, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy):
+    """FootprintDisc._extents of one place: its extreme corner's bearing less its own."""
+    code = corner[place]
+    k = (code >> 2) & 3 if high else code & 3
+    vx = ((dx[place] + 0.5) - ox) * res + corner_x[k]
+    vy = ((dy[place] + 0.5) - oy) * res + corner_y[k]
+    ext = math.atan2(vy, vx) - min(theta[place], 4.0)
+    ext += pi
+    if ext >= two_pi:
+        ext -= two_pi
+    if ext < 0.0:
+        ext += two_pi
+    return ext - pi
+
+
+@njit
+def sector_table(xp, x, wrapped, scale, lut_offset, lut, pad_start, ring_size, theta,
+                 max_steps, corner, dx, dy, corner_x, corner_y, res, ox, oy, axis, half,
+                 inv_sigma):
+    """FootprintDisc.sector_groups: edge places (LUT, then steps), bearings, CDF, table."""
+    nb1, n_rings = xp.size, scale.size
+    count = np.empty((nb1 - 1, n_rings), np.int64)
+    mass = np.empty((nb1 - 1, n_rings))
+    p = np.empty(nb1, np.int64)
+    cdf = np.empty(nb1)
+    first = np.empty(n_rings, np.int64)
+    total = 0
+    for r in range(n_rings):
+        base, size = pad_start[r], ring_size[r]
+        end = base + size
+        for j in range(nb1):
+            pos = lut[int(xp[j] * scale[r] + lut_offset[r])] + base
+            for _ in range(max_steps):
+                if theta[pos] < x[j]:
+                    pos += 1
+            if wrapped[j]:
+                pos += size
+            p[j] = pos
+        p0, pn = p[0], p[nb1 - 1]
+        a0 = p0 - size if p0 >= end else p0
+        t0 = theta[a0] + (two_pi if p0 >= end else 0.0)
+        lo = t0 + _extent(a0, False, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy)
+        bn = pn - 1
+        b0 = bn - size if bn >= end else bn
+        tn = theta[b0] + (two_pi if bn >= end else 0.0)
+        hi = tn + _extent(b0, True, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy)
+        for j in range(nb1):
+            pj = p[j]
+            if pj == p0:
+                edge = lo
+            elif pj == pn:
+                edge = hi
+            else:
+                after = pj - size if pj >= end else pj
+                ta = theta[after] + (two_pi if pj >= end else 0.0)
+                before = pj - 1 - size if pj - 1 >= end else pj - 1
+                tb = theta[before] + (two_pi if pj - 1 >= end else 0.0)
+                edge = (ta + tb) * 0.5
+            cdf[j] = _chi_cdf(edge - axis, half, inv_sigma)
+        for j in range(nb1 - 1):
+            mass[j, r] = max(cdf[j + 1] - cdf[j], 0.0)
+            count[j, r] = p[j + 1] - p[j]
+        first[r] = p0
+        total += pn - p0
+    idx = np.empty(total, np.int64)
+    t = 0
+    for r in range(n_rings):
+        size = ring_size[r]
+        end = pad_start[r] + size
+        n = count[:, r].sum()
+        for k in range(n):
+            place = first[r] + k
+            idx[t] = place - size if place >= end else place
+            t += 1
+    return idx, count, mass
+
+
+@njit
+def gather_flat(flat, idx, base):
+    """FootprintDisc.flat_cells: flat offsets of places plus ``base``, as int64."""
+    out = np.empty(idx.size, np.int64)
+    for i in range(idx.size):
+        out[i] = flat[idx[i]] + base
+    return out
+
+
+@njit
+def cell_masses(theta, idx, past, has_past, ring_size, axis, half, inv_sigma, corner, dx,
+                dy, corner_x, corner_y, res, ox, oy):
+    """_DiscFootprint.detection_mass: one CDF per edge, ends from the end cells."""
+    n = idx.size
+    mass = np.empty(n)
+    t = 0
+    for r in range(ring_size.size):
+        size = ring_size[r]
+        if size == 0:
+            continue
+        place = idx[t]
+        b = theta[place] - axis
+        if has_past and past[t]:
+            b += two_pi
+        ext = _extent(place, False, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy)
+        lo = min(max(b + ext, -half), half)
+        cdf_lo = _ndtr(lo * inv_sigma)
+        for k in range(size):
+            i = t + k
+            if k + 1 < size:
+                nxt = theta[idx[i + 1]] - axis
+                if has_past and past[i + 1]:
+                    nxt += two_pi
+                hi = min(max((nxt + b) * 0.5, -half), half)
+            else:
+                nxt = 0.0
+                ext = _extent(idx[i], True, corner, dx, dy, corner_x, corner_y, theta, res, ox,
+                              oy)
+                hi = min(max(b + ext, -half), half)
+            cdf_hi = _ndtr(hi * inv_sigma)
+            mass[i] = max(cdf_hi - cdf_lo, 0.0)
+            cdf_lo = cdf_hi
+            b = nxt
+        t += size
+    return mass
+
+
+@njit
+def _ring_terms(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss, log_p1_end,
+                min_log_e, miss_keep, k0, k1, k2):
+    """IsmPlan._ring_terms and the uniform coefficients; False for an impossible z."""
+    n = ring_range.size
+    top = lb
+    for r in range(n):
+        u = (z - ring_range[r]) * inv_sigma[r]
+        u = u * u * -0.5 + log_norm[r]
+        k1[r] = u
+        top = max(top, u)
+    if not math.isfinite(top):
+        return False
+    beta = math.exp(lb - top)
+    acc = 0.0
+    for r in range(n):
+        a = math.exp(k1[r] - top)
+        b = p1[r] * beta
+        s = a * w_hit[r] + beta * p1_w_miss[r]
+        k0[r] = acc + b                       # C + B, C the sum over the rings before
+        k2[r] = b * miss_keep[r] + acc
+        k1[r] = a - b
+        acc += s
+        miss_keep[r] = s                      # borrowed for the tail below, restored
+    # Q: the rings after R, accumulated from the far end, plus "nothing in the FOV".
+    tail = beta * math.exp(log_p1_end)
+    scale = math.exp(-min_log_e)
+    run = 0.0
+    for r in range(n - 1, -1, -1):
+        k2[r] += (run + tail) * scale
+        run += miss_keep[r]
+    return True
+
+
+@njit
+def table_llr(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss, log_p1_end,
+              min_log_e, miss_keep, h, m, count):
+    """IsmPlan.cell_llr of a sector-ring table: float32 per cell, in table order."""
+    n_rings = ring_range.size
+    nb = h.shape[0]
+    k0, k1, k2 = np.empty(n_rings), np.empty(n_rings), np.empty(n_rings)
+    keep = miss_keep.copy()
+    ok = _ring_terms(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss,
+                     log_p1_end, min_log_e, keep, k0, k1, k2)
+    total = 0
+    for r in range(n_rings):
+        for j in range(nb):
+            total += count[j, r]
+    out = np.zeros(total, np.float32)
+    if not ok:
+        return out
+    t = 0
+    for r in range(n_rings):
+        for j in range(nb):
+            c = count[j, r]
+            if c == 0:
+                continue
+            x = max(k1[r] * h[j, r] + k0[r], 1e-300)
+            y = max(k1[r] * m[j, r] + k2[r], 1e-300)
+            v = np.float32(math.log(x / y))
+            for _ in range(c):
+                out[t] = v
+                t += 1
+    return out
+
+
+@njit
+def cells_llr(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss, log_p1_end,
+              min_log_e, miss_keep, ring_size, d, e_cell, minus_o):
+    """IsmPlan.cell_llr of the exact uniform plan: affine in each cell's chi-mass."""
+    n_rings = ring_range.size
+    k0, k1, k2 = np.empty(n_rings), np.empty(n_rings), np.empty(n_rings)
+    keep = miss_keep.copy()
+    out = np.zeros(d.size, np.float32)
+    if not _ring_terms(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss,
+                       log_p1_end, min_log_e, keep, k0, k1, k2):
+        return out
+    t = 0
+    for r in range(n_rings):
+        size = ring_size[r]
+        if size == 0:
+            continue
+        d_r = w_hit[r]
+        x0 = k1[r] * d_r
+        y0 = x0 + k2[r]
+        x0 += k0[r]
+        x1 = k1[r] * e_cell
+        y1 = k1[r] * minus_o
+        for i in range(t, t + size):
+            x = max(x1 * d[i] + x0, 1e-300)
+            y = max(y1 * d[i] + y0, 1e-300)
+            out[i] = math.log(x / y)
+        t += size
+    return out
+
+
+@njit
+def table_plan(count, mass, q, odds, table, log_sigma, log_sqrt_2pi):
+    """IsmPlan.sector_rings' arrays: P1 and ring weights per ring, h and m per table entry."""
+    nb, n_rings = count.shape
+    p1, log_norm = np.empty(n_rings), np.empty(n_rings)
+    w_hit, w_miss, miss_keep = np.empty(n_rings), np.empty(n_rings), np.empty(n_rings)
+    h, m = np.empty((nb, n_rings)), np.empty((nb, n_rings))
+    cum = 0
+    log_p1 = 0.0
+    for r in range(n_rings):
+        n = 0
+        d_r = 0.0
+        for j in range(nb):
+            c = count[j, r]
+            n += c
+            d_r += table[c] * mass[j, r]
+        log_p1 = cum * q
+        p1[r] = math.exp(log_p1)
+        log_norm[r] = (log_p1 - log_sigma[r]) - log_sqrt_2pi
+        w_hit[r] = d_r
+        w_miss[r] = max(table[n] - d_r, 0.0) * p1[r]
+        miss_keep[r] = -math.expm1(n * q - q)
+        for j in range(nb):
+            de = mass[j, r] * (1.0 - table[count[j, r]])
+            h[j, r] = de + d_r
+            m[j, r] = max(d_r - de * odds, 0.0)
+        cum += n
+    return p1, log_norm, w_hit, w_miss, miss_keep, h, m, cum * q, cum

@@ -1,0 +1,104 @@
+"""The optional numba kernels against the numpy path, the reference (occgrid_ism.kernels)."""
+
+import math
+
+import numpy as np
+from occgrid_ism import kernels
+from occgrid_ism.footprint import FootprintDisc
+from occgrid_ism.grid import GridSpec
+from occgrid_ism.ism import IsmPlan, prepare_ism
+from occgrid_ism.mapping import OccupancyMapper
+from occgrid_ism.sensor_model import SensorModel
+import pytest
+
+
+@pytest.fixture
+def numba_kernels():
+    """Enable the kernels for one test; the numpy path is back after it, whatever happens."""
+    pytest.importorskip('numba')
+    kernels.enable()
+    yield
+    kernels.disable()
+
+
+def _both(fn):
+    """Return ``fn()`` by the numpy path, then by the kernels (left enabled)."""
+    kernels.disable()
+    reference = fn()
+    kernels.enable()
+    return reference, fn()
+
+
+def test_kernels_are_off_by_default_and_refused_without_numba(monkeypatch):
+    assert not kernels.enabled()
+    monkeypatch.setattr(kernels, '_HAVE_NUMBA', False)
+    assert not kernels.available()
+    with pytest.raises(ImportError, match='numba'):
+        kernels.enable()
+    assert not kernels.enabled()
+
+
+@pytest.mark.parametrize('seed', range(40))
+def test_disc_groups_masses_and_plans_equal_the_numpy_path(numba_kernels, seed):
+    rng = np.random.default_rng(seed)
+    fov = math.radians(rng.uniform(2, 180))
+    model = SensorModel(fov, rng.uniform(0.5, 0.99), 0.02, 0.005, 3.5, 0.05,
+                        rng.uniform(0, 0.3), rng.uniform(0.5, 3.0))
+    disc = FootprintDisc(0.02, (rng.choice([0.0, 0.5]), rng.choice([0.0, 0.25, 0.5])),
+                         model.r_min, model.r_max, rng.choice([None, 0.05]))
+    # Yaws near +-pi make the FOV cross the disc's -x axis, where theta wraps.
+    yaw = rng.choice([rng.uniform(-7, 7), math.pi - 0.01, -math.pi + 0.01, math.pi])
+    sectors, prior = int(rng.integers(1, 17)), float(rng.choice([0.001, 0.05, 0.4]))
+    z = float(rng.choice([rng.uniform(0.1, 3.0), model.z_max, model.r_max * 0.5]))
+
+    def reading():
+        idx, count, mass = disc.sector_groups(yaw, fov / 2, sectors, model)
+        plan = IsmPlan.sector_rings(model, disc.ring_range, count, mass, prior)
+        fp = disc.footprint(yaw, fov / 2, 700)[0]
+        exact = prepare_ism(model, fp, prior)
+        return (idx, count, mass, disc.flat_cells(idx, 700, 12345), plan.cell_llr(z, np.float32),
+                fp.detection_mass(model), exact.cell_llr(z, np.float32))
+
+    ref, got = _both(reading)
+    for k in (0, 1, 3):                           # places, counts, cells: exactly
+        np.testing.assert_array_equal(got[k], ref[k])
+        assert got[k].dtype == ref[k].dtype
+    assert got[1].shape == ref[1].shape == got[2].shape == (disc.n_rings, sectors)
+    # Chi-masses: atan2 of the C library against numpy's, within rounding.
+    np.testing.assert_allclose(got[2], ref[2], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(got[5], ref[5], rtol=0, atol=1e-13)
+    for k in (4, 6):                              # float32 log-likelihood ratios
+        assert got[k].dtype == np.float32 and got[k].shape == ref[k].shape
+        np.testing.assert_allclose(got[k], ref[k], rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize('ism', ['sectoral', 'exact'])
+def test_moving_mapper_fuses_what_the_numpy_path_fuses(numba_kernels, ism):
+    spec = GridSpec(0.02, 300, 300, -3.0, -3.0)
+    model = SensorModel(math.radians(25), 0.95, 0.02, 0.005, 2.5, 0.05, 0.05, 2.0)
+
+    def fuse():
+        mapper = OccupancyMapper(spec, ism=ism, sectors=3, prior=0.01)
+        rng = np.random.default_rng(11)
+        for _ in range(150):
+            pose = (rng.uniform(-2.9, 2.9), rng.uniform(-2.9, 2.9), rng.uniform(-4, 4))
+            mapper.integrate(model, pose, float(rng.choice([rng.uniform(0.1, 2.0), math.inf])))
+        return mapper.grid.log_odds.copy(), mapper.grid.observed.copy()
+
+    (ref, ref_seen), (got, got_seen) = _both(fuse)
+    np.testing.assert_array_equal(got_seen, ref_seen)
+    assert np.count_nonzero(ref) > 10_000
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-5)
+
+
+def test_impossible_reading_adds_nothing_either_way(numba_kernels):
+    # A reading so far that every density underflows (no configuration can produce it).
+    model = SensorModel(math.radians(15), 0.9, 1e-3, 0.0, 3.0, 1e-3, 0.05, 1.0)
+    disc = FootprintDisc(0.05, (0.5, 0.5), model.r_min, model.r_max)
+    idx, count, mass = disc.sector_groups(0.3, model.fov / 2, 3, model)
+    plan = IsmPlan.sector_rings(model, disc.ring_range, count, mass, 0.01)
+    assert np.any(plan.cell_llr(0.5, np.float32) != 0.0)
+    with np.errstate(over='ignore'):
+        assert np.all(plan.cell_llr(1e200, np.float32) == 0.0)
+        kernels.disable()
+        assert np.all(plan.cell_llr(1e200, np.float32) == 0.0)
