@@ -123,41 +123,26 @@ def gather_flat(flat, idx, base):
 
 
 @njit
-def cell_masses(theta, idx, past, has_past, ring_size, axis, half, inv_sigma, corner, dx,
-                dy, corner_x, corner_y, res, ox, oy):
-    """_DiscFootprint.detection_mass: one CDF per edge, ends from the end cells."""
-    n = idx.size
-    mass = np.empty(n)
-    t = 0
-    for r in range(ring_size.size):
-        size = ring_size[r]
-        if size == 0:
-            continue
-        place = idx[t]
-        b = theta[place] - axis
-        if has_past and past[t]:
-            b += two_pi
-        ext = _extent(place, False, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy)
-        lo = min(max(b + ext, -half), half)
-        cdf_lo = _ndtr(lo * inv_sigma)
-        for k in range(size):
-            i = t + k
-            if k + 1 < size:
-                nxt = theta[idx[i + 1]] - axis
-                if has_past and past[i + 1]:
-                    nxt += two_pi
-                hi = min(max((nxt + b) * 0.5, -half), half)
-            else:
-                nxt = 0.0
-                ext = _extent(idx[i], True, corner, dx, dy, corner_x, corner_y, theta, res, ox,
-                              oy)
-                hi = min(max(b + ext, -half), half)
-            cdf_hi = _ndtr(hi * inv_sigma)
-            mass[i] = max(cdf_hi - cdf_lo, 0.0)
-            cdf_lo = cdf_hi
-            b = nxt
-        t += size
-    return mass
+def cells_plan(ring_size, d, q, o_cell, table, log_sigma, log_sqrt_2pi):
+    """IsmPlan.cells' arrays: P1, the expected detection mass and the miss weights per ring."""
+    n_rings = ring_size.size
+    p1, log_norm = np.empty(n_rings), np.empty(n_rings)
+    w_hit, w_miss, miss_keep = np.empty(n_rings), np.empty(n_rings), np.empty(n_rings)
+    cum = 0
+    for r in range(n_rings):
+        n = ring_size[r]
+        total = 0.0
+        for i in range(cum, cum + n):
+            total += d[i]
+        d_r = total * o_cell
+        log_p1 = cum * q
+        p1[r] = math.exp(log_p1)
+        log_norm[r] = (log_p1 - log_sigma[r]) - log_sqrt_2pi
+        w_hit[r] = d_r
+        w_miss[r] = max(table[n] - d_r, 0.0) * p1[r]
+        miss_keep[r] = -math.expm1(n * q - q)
+        cum += n
+    return p1, log_norm, w_hit, w_miss, miss_keep, cum * q
 
 
 @njit
@@ -229,11 +214,11 @@ def table_llr(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss, log_
 @njit
 def cells_llr(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss, log_p1_end,
               min_log_e, miss_keep, ring_size, d, e_cell, minus_o):
-    """IsmPlan.cell_llr of the exact uniform plan: affine in each cell's chi-mass."""
+    """IsmPlan.cell_llr of the exact uniform plan, less its log: x / y per cell (float64)."""
     n_rings = ring_range.size
     k0, k1, k2 = np.empty(n_rings), np.empty(n_rings), np.empty(n_rings)
     keep = miss_keep.copy()
-    out = np.zeros(d.size, np.float32)
+    out = np.ones(d.size)
     if not _ring_terms(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss,
                        log_p1_end, min_log_e, keep, k0, k1, k2):
         return out
@@ -251,7 +236,7 @@ def cells_llr(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, p1_w_miss, log_
         for i in range(t, t + size):
             x = max(x1 * d[i] + x0, 1e-300)
             y = max(y1 * d[i] + y0, 1e-300)
-            out[i] = math.log(x / y)
+            out[i] = x / y
         t += size
     return out
 
@@ -284,3 +269,19 @@ def table_plan(count, mass, q, odds, table, log_sigma, log_sqrt_2pi):
             m[j, r] = max(d_r - de * odds, 0.0)
         cum += n
     return p1, log_norm, w_hit, w_miss, miss_keep, h, m, cum * q, cum
+
+
+@njit
+def fused_update(log_odds, observed, cells, llr, lo, hi, observe):
+    """LogOddsGrid.update in two passes: refuse non-finite llr, then add, clamp and mark."""
+    for i in range(llr.size):
+        if not math.isfinite(llr[i]):
+            return False
+    lo32, hi32 = np.float32(lo), np.float32(hi)
+    for i in range(cells.size):
+        c = cells[i]
+        v = log_odds[c] + llr[i]
+        log_odds[c] = min(max(v, lo32), hi32)
+        if observe:
+            observed[c] = True
+    return True

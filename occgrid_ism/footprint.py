@@ -365,13 +365,6 @@ class _DiscFootprint(Footprint):
     def detection_mass(self, model):
         """Chi-mass of each cell's cross section under ``model`` (eq 16 terms), cached."""
         key = ('mass', model.key())
-        if key not in self._cache and kernels.enabled():
-            disc, past = self._disc, self._past
-            self._cache[key] = kernels.kernels().cell_masses(
-                disc._theta, self._idx, np.zeros(1, bool) if past is None else past,
-                past is not None, self.ring_size, self._axis, self._half,
-                1.0 / model.sigma_star, disc._corner, disc.dx, disc.dy, disc._corner_x,
-                disc._corner_y, disc._resolution, disc.offset[0], disc.offset[1])
         if key not in self._cache:
             lo, last, hi_last = self._cross_sections()
             cdf = model.chi_cdf(lo)

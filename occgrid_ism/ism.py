@@ -36,6 +36,8 @@ _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 def _check_prior(prior, n):
+    if isinstance(prior, float) and 0.0 < prior < 1.0:
+        return np.asarray(prior)                  # the common case, without array tests
     prior = np.asarray(prior, dtype=float)
     if prior.ndim not in (0, 1) or (prior.ndim == 1 and prior.size != n):
         raise ValueError(f'prior must be a scalar or an array of {n} cells, got shape '
@@ -292,6 +294,29 @@ class IsmPlan:
         q = math.log1p(-float(prior))
         n_rings = int(ring_range.size)
         o_cell, e_cell = -math.expm1(q), math.exp(q)
+        if kernels.enabled() and n_rings:
+            plan._log_miss_density = model.log_miss_density
+            plan.ring_range, plan.n_rings = ring_range, n_rings
+            plan.inv_sigma, log_sigma = _ring_constants(model, ring_range)
+            table = _occupied_table(q, int(ring_size.max()) + 1)
+            (plan.p1, plan.log_norm, plan.w_hit, plan.p1_w_miss, plan.miss_keep,
+             plan.log_p1_end) = kernels.kernels().cells_plan(
+                ring_size, mass, q, o_cell, table, log_sigma, _LOG_SQRT_2PI)
+        else:
+            plan._numpy_cells(model, ring_range, ring_size, mass, q, o_cell)
+        plan.min_log_e = q
+        plan.uniform = True
+        plan._form = 'cells'
+        plan._d = mass
+        plan._e_o = (e_cell, -o_cell)
+        plan.ring_items = ring_size
+        plan.n_items = plan.n_cells = int(mass.size)
+        plan.cell_run = plan.cell_item = None
+        return plan
+
+    def _numpy_cells(self, model, ring_range, ring_size, mass, q, o_cell):
+        """Compute the per-ring arrays of :meth:`cells` by whole-array operations."""
+        plan, n_rings = self, int(ring_range.size)
         held = np.flatnonzero(ring_size)
         ring_mass = np.zeros(n_rings)
         if held.size:
@@ -314,15 +339,6 @@ class IsmPlan:
         plan.w_hit = d_r
         log_e_r -= q
         plan.miss_keep = -np.expm1(log_e_r, out=log_e_r)
-        plan.min_log_e = q
-        plan.uniform = True
-        plan._form = 'cells'
-        plan._d = mass
-        plan._e_o = (e_cell, -o_cell)
-        plan.ring_items = ring_size
-        plan.n_items = plan.n_cells = int(mass.size)
-        plan.cell_run = plan.cell_item = None
-        return plan
 
     def _set_ring_terms(self, model, ring_range, log_p1):
         """Keep eq 7's ring terms, P1 folded in: log(P1_R / sigma_R / sqrt(2 pi)), 1 / sigma_R."""
@@ -439,8 +455,10 @@ class IsmPlan:
                  float(self._log_miss_density(float(z))), self.p1, self.w_hit, self.p1_w_miss,
                  self.log_p1_end, self.min_log_e, self.miss_keep)
         if self._form == 'cells':
-            return space.cells_llr(*terms, self.ring_items, self._d, self._e_o[0],
-                                   self._e_o[1])
+            # The ratios from the kernel, their logarithm by numpy's vectorised log.
+            ratio = space.cells_llr(*terms, self.ring_items, self._d, self._e_o[0],
+                                    self._e_o[1])
+            return np.log(ratio, out=ratio).astype(np.float32)
         return space.table_llr(*terms, np.ascontiguousarray(self.h),
                                np.ascontiguousarray(self.m), np.ascontiguousarray(self._count))
 

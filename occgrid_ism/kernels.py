@@ -6,13 +6,14 @@ numba is installed, :func:`enable` compiles (or loads from numba's cache) one lo
 reading, and the same functions then run them instead of whole-array numpy calls:
 :meth:`~occgrid_ism.footprint.FootprintDisc.sector_groups` (edges, counts, chi-masses and
 cells of the sector-rings in one pass over the rings),
-:meth:`~occgrid_ism.footprint.FootprintDisc.flat_cells`, the chi-masses of a disc footprint's
-cells (the exact ISM), and the plans and log-likelihood ratios of
-:meth:`~occgrid_ism.ism.IsmPlan.sector_rings` and :meth:`~occgrid_ism.ism.IsmPlan.cells`.
-They evaluate the same expressions in the same order, with scipy's own ``ndtr`` for the chi
-CDF; ``exp``, ``log``, ``expm1`` and ``atan2`` are the C library's, which may differ from
-numpy's vectorised ones in the last bit, so results agree to rounding (test_kernels.py), not to
-the bit. ``OCCGRID_ISM_KERNELS=numba`` in the environment enables them at import.
+:meth:`~occgrid_ism.footprint.FootprintDisc.flat_cells`, and the plans and log-likelihood ratios
+of :meth:`~occgrid_ism.ism.IsmPlan.sector_rings` and :meth:`~occgrid_ism.ism.IsmPlan.cells`
+(the exact ISM's per-cell chi-masses stay numpy's: scipy's vectorised ``ndtr`` is faster there
+than a loop of calls). The kernels evaluate the same expressions in the same order, with scipy's
+own ``ndtr`` for the chi CDF; ``exp``, ``log``, ``expm1`` and ``atan2`` are the C library's,
+which may differ from numpy's vectorised ones in the last bit, so results agree to rounding
+(test_kernels.py), not always to the bit. ``OCCGRID_ISM_KERNELS=numba`` in the environment
+enables them at import; :func:`fused_update` is offered to ``LogOddsGrid.update``.
 """
 
 import math
@@ -68,6 +69,19 @@ def enable():
     _ACTIVE = True
     _warm_up()
     return time.perf_counter() - start
+
+
+def fused_update(grid, cells, llr, observe=True):
+    """
+    Add ``llr`` to ``grid``'s log-odds of ``cells``, clamp, mark observed: one compiled pass.
+
+    For :meth:`LogOddsGrid.update <occgrid_ism.grid.LogOddsGrid.update>` when the kernels are
+    enabled; the same values (float32 add, then the clamps as float32). Returns False, the map
+    unchanged, if ``llr`` holds a non-finite value.
+    """
+    return _KERNELS.fused_update(grid.log_odds, grid.observed, cells,
+                                 np.asarray(llr, dtype=np.float32), grid.log_odds_min,
+                                 grid.log_odds_max, bool(observe))
 
 
 def kernels():
