@@ -138,6 +138,7 @@ class RobotRun:
         robot = Robot(scene, PathFollower.from_path(scene.robot), ring,
                       np.random.default_rng(seed), ring_width=ring_width, rays=rays)
         self.models = [s.model for s in ring]
+        self.devices = [s.device.name for s in ring]
         index = {s.name: i for i, s in enumerate(ring)}
         self.path, self.readings = [], []
         for event in robot.events():
@@ -150,20 +151,25 @@ class RobotRun:
 
     def fused(self, detection):
         """
-        Return ``[(model, pose, z)]``: as simulated (``model``), or every target detected.
+        Return ``[(model, pose, z, reach)]``: as simulated (``model``), or every target detected.
 
         With ``detection='always'`` a missed detection of a target in range becomes the
         detection the sensor would have made, ``N(r*, sigma(r*))`` within the sensor's range;
-        misses with nothing in range stay ``+Inf``.
+        misses with nothing in range stay ``+Inf``. ``reach`` is how far the sensor could see:
+        ``r* + 2 sigma(r*)`` from the nearest target in its FOV, ``r_max`` with none.
         """
         rng = np.random.default_rng([self.seed, 1])
         out = []
         for i, pose, z, detected, r_star in self.readings:
             model = self.models[i]
-            if detection == 'always' and not detected and math.isfinite(r_star):
-                z = r_star + float(model.sigma(r_star)) * rng.standard_normal()
-                z = min(max(z, model.r_min), model.r_max)
-            out.append((model, pose, z))
+            if math.isfinite(r_star):
+                reach = r_star + 2.0 * float(model.sigma(r_star))
+                if detection == 'always' and not detected:
+                    z = r_star + float(model.sigma(r_star)) * rng.standard_normal()
+                    z = min(max(z, model.r_min), model.r_max)
+            else:
+                reach = model.r_max
+            out.append((model, pose, z, reach))
         return out
 
 
@@ -171,8 +177,9 @@ def footprint_pass(spec, readings, with_nav2):
     """
     One pass over every reading's footprint: seen cells, nav2's map, and the floor.
 
-    A reading saw the cells of its footprint no farther than ``z + 2 sigma(z)`` (``r_max`` for a
-    miss): what lies behind a detection is shadowed for every method. The floor is
+    A reading saw the cells of its footprint no farther than its ``reach``, the nearest target
+    in its FOV (whether detected or missed) plus two sigma: what lies behind it was in no
+    sensor's sight, for any method. The floor is
     bench/bench_core.py's: one add of a float32 vector into a float32 grid at the footprint's
     cells, timed alone, over the same footprints.
     """
@@ -183,7 +190,7 @@ def footprint_pass(spec, readings, with_nav2):
     nav2 = Nav2RangeBaseline(spec) if with_nav2 else None
     floor_time = nav2_time = 0.0
     cells = 0
-    for model, pose, z in readings:
+    for model, pose, z, reach in readings:
         fp = mapper.footprint(model, pose)
         n = fp.cells.size
         if n > vector.size:
@@ -193,7 +200,6 @@ def footprint_pass(spec, readings, with_nav2):
         floor_grid[fp.cells] += llr
         floor_time += time.perf_counter() - start
         cells += n
-        reach = model.r_max if math.isinf(z) else z + 2.0 * float(model.sigma(z))
         seen[fp.cells[fp.ring_range[fp.ring] <= reach]] = True
         if nav2 is not None:
             start = time.perf_counter()
@@ -213,10 +219,10 @@ def fuse_ism(spec, readings, method, prior):
     """Fuse with one ISM; return ``(probability, known, readings/s)``, discs built untimed."""
     ism, sectors = ('exact', 1) if method == 'exact' else ('sectoral', int(method[1:]))
     mapper = OccupancyMapper(spec, ism=ism, sectors=sectors, prior=prior)
-    for model in {id(m): m for m, _, _ in readings}.values():
+    for model in {id(r[0]): r[0] for r in readings}.values():
         mapper.prepare_discs(model)
     start = time.perf_counter()
-    for model, pose, z in readings:
+    for model, pose, z, _ in readings:
         mapper.integrate(model, pose, z)
     elapsed = time.perf_counter() - start
     shape = (spec.height, spec.width)
@@ -227,9 +233,10 @@ def robot_scores(spec, truth, probability, known, seen, path, thresholds):
     """
     Every number of one robot map.
 
-    The navigation metrics and AUC, Brier score the cells some reading saw: truly free ones,
-    and the faces of obstacles, truly occupied cells with a seen truly free cell among their
-    8 neighbours (what a laser's truth holds; the inside of a wall or a bed is not scored).
+    The navigation metrics and AUC, Brier score the cells some sensor saw (footprint_pass):
+    truly free ones, and the faces of obstacles, truly occupied cells with a seen truly free
+    cell among their 8 neighbours (what a laser's truth holds; the inside of a wall or a bed
+    is not scored).
     ``walls found``, ``path free`` and ``unsafe free (bring-up)`` are the bring-up's summary
     (robot_map_summary), on the cells the map knows, insides included.
     """

@@ -12,6 +12,9 @@ measure what a change to the fusion would do without editing the package:
   (``occgrid_ism.prior``), a detection with the mapper's own prior. The larger ``R``, the more
   the ISM explains a miss by a nearer target that was missed, and the less free space it
   clears far away. Both go into the same grid.
+- ``spacing:D``: a miss is fused only if no miss of the same sensor model was fused before
+  from the same bin of ``D`` metres by ``D`` metres and half a FOV of heading (readings from
+  nearly the same pose are not independent evidence); the others are dropped.
 - ``bound:B``: each cell's log-likelihood ratio of a miss is bounded below by ``-B``.
 - ``octomap``: every reading's cell log-likelihood ratios are bounded to
   ``[logit 0.4, logit 0.7]``, OctoMap's default miss and hit probabilities.
@@ -28,7 +31,7 @@ from occgrid_ism.prior import prior_for_resolution
 
 __all__ = ['VARIANTS', 'fusion', 'parse_variant']
 
-VARIANTS = ('fuse', 'drop', 'density:R', 'bound:B', 'octomap')
+VARIANTS = ('fuse', 'drop', 'density:R', 'spacing:D', 'bound:B', 'octomap')
 
 OCTOMAP_BOUNDS = (math.log(0.4 / 0.6), math.log(0.7 / 0.3))
 
@@ -38,7 +41,7 @@ def parse_variant(text):
     kind, _, value = str(text).partition(':')
     if kind in ('fuse', 'drop', 'octomap') and not value:
         return kind, None
-    if kind in ('density', 'bound'):
+    if kind in ('density', 'spacing', 'bound'):
         try:
             number = float(value)
         except ValueError:
@@ -46,7 +49,7 @@ def parse_variant(text):
         if math.isfinite(number) and number > 0.0:
             return kind, number
     raise ValueError(f'fusion variant {text!r} is not one of {", ".join(VARIANTS)} '
-                     '(R, B: positive numbers)')
+                     '(R, D, B: positive numbers)')
 
 
 @contextlib.contextmanager
@@ -60,11 +63,19 @@ def fusion(name):
     cell_llr = ism_module.IsmPlan.cell_llr
     state = {'miss': False}
     miss_mappers = weakref.WeakKeyDictionary()
+    miss_bins = weakref.WeakKeyDictionary()
 
     def patched_integrate(self, model, pose, z):
         miss = float(z) == math.inf
         if miss and kind == 'drop':
             return 0
+        if miss and kind == 'spacing':
+            bins = miss_bins.setdefault(self, set())
+            key = (model.key(), math.floor(pose[0] / value), math.floor(pose[1] / value),
+                   math.floor(pose[2] / (model.fov / 2.0)))
+            if key in bins:
+                return 0
+            bins.add(key)
         if miss and kind == 'density':
             other = miss_mappers.get(self)
             if other is None:
