@@ -110,7 +110,7 @@ def sector_table(xp, x, wrapped, scale, lut_offset, lut, pad_start, ring_size, t
             place = first[r] + k
             idx[t] = place - size if place >= end else place
             t += 1
-    return idx, count, mass
+    return idx, count, mass, first
 
 
 @njit

@@ -366,11 +366,11 @@ class _DiscFootprint(Footprint):
         """Chi-mass of each cell's cross section under ``model`` (eq 16 terms), cached."""
         key = ('mass', model.key())
         if key not in self._cache:
-            lo, last, hi_last = self._cross_sections()
-            cdf = model.chi_cdf(lo)
+            lo, last, hi_last = self._cross_sections()       # clipped to the FOV
+            cdf = model.chi_cdf_inside(lo)
             mass = np.empty_like(cdf)
             mass[:-1] = cdf[1:]                   # one CDF per edge: the next cell's lower one
-            mass[last] = model.chi_cdf(hi_last)
+            mass[last] = model.chi_cdf_inside(hi_last)
             mass -= cdf
             self._cache[key] = np.maximum(mass, 0.0, out=mass)
         return self._cache[key]
@@ -638,7 +638,7 @@ class FootprintDisc:
 
         """
         if kernels.enabled():
-            return self._sector_groups_compiled(yaw, half, sectors, model)
+            return self._sector_groups_compiled(yaw, half, sectors, model)[:3]
         p, wraps, axis = self._arcs(yaw, half, sectors)
         p0, pn = p[0], p[-1]
         idx = self._run(p0, pn - p0, wraps)[0]
@@ -676,13 +676,13 @@ class FootprintDisc:
         wrapped = [e > math.pi for e in edge]
         x = [e - 2.0 * math.pi if w else e for e, w in zip(edge, wrapped)]
         x[-1] = math.nextafter(x[-1], math.inf)
-        idx, count, mass = kernels.kernels().sector_table(
+        idx, count, mass, start = kernels.kernels().sector_table(
             np.array([v + math.pi for v in x]), np.array(x), np.array(wrapped), self._scale,
             self._lut_offset, self._lut, self.pad_start, self.ring_size, self._theta,
             self.max_per_bin, self._corner, self.dx, self.dy, self._corner_x, self._corner_y,
-            self._resolution, self.offset[0], self.offset[1], first + half, model.fov / 2.0,
-            1.0 / model.sigma_star)
-        return idx, count.T, mass.T
+            self._resolution, self.offset[0], self.offset[1], first + half, half,
+            1.0 if model is None else 1.0 / model.sigma_star)
+        return idx, count.T, mass.T, start
 
     def footprint(self, yaw, half, width, offsets=True):
         """
@@ -696,9 +696,17 @@ class FootprintDisc:
             Cell offsets of each cell of the footprint (``None`` unless ``offsets``).
 
         """
-        p, wraps, axis = self._arcs(yaw, half, 1)
-        size = p[1] - p[0]
-        idx, past = self._run(p[0], size, wraps)
+        if kernels.enabled():
+            idx, count, _, start = self._sector_groups_compiled(yaw, half, 1, None)
+            size = count[:, 0]
+            axis = math.remainder(yaw - half, 2.0 * math.pi)
+            axis = (math.pi if axis == -math.pi else axis) + half
+            # A place below its arc's start is past the ring's end (theta wrapped).
+            past = idx < np.repeat(start, size) if axis + half > math.pi else None
+        else:
+            p, wraps, axis = self._arcs(yaw, half, 1)
+            size = p[1] - p[0]
+            idx, past = self._run(p[0], size, wraps)
         if idx.size == 0:
             empty = np.empty(0, np.int64)
             return Footprint(empty, empty, np.empty(0), np.empty(0), np.empty(0),

@@ -117,6 +117,10 @@ class SensorModel:
         angle = np.maximum(np.minimum(np.asarray(angle, dtype=float), half), -half)
         return ndtr(angle * (1.0 / self.sigma_star))
 
+    def chi_cdf_inside(self, angle):
+        """:meth:`chi_cdf` of angles already within the FOV (``|angle| <= fov / 2``): no clip."""
+        return ndtr(np.asarray(angle, dtype=float) * (1.0 / self.sigma_star))
+
     def log_detection_density(self, z, r):
         """``log N(z; r, sigma(r))``: the detection term of eq 7 without its ``PD`` weight."""
         s = self.sigma(r)
