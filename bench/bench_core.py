@@ -266,7 +266,8 @@ def main():
         else:
             kernels.disable()
         if args.profile:
-            _profile(args, rng, yaw_noise)
+            with proposed_patches() if args.patched else contextlib.nullcontext():
+                _profile(args, rng, yaw_noise)
             continue
         _table(spec, model, pose, args, zs, yaw_noise, rng, f'kernels: {name}')
         _ten_metres(args, rng, yaw_noise)

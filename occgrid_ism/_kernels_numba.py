@@ -54,7 +54,7 @@ def _extent(place, high, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy)
 @njit
 def sector_table(xp, x, wrapped, scale, lut_offset, lut, pad_start, ring_size, theta,
                  max_steps, corner, dx, dy, corner_x, corner_y, res, ox, oy, axis, half,
-                 inv_sigma):
+                 inv_sigma, least_extent):
     """FootprintDisc.sector_groups: edge places (LUT, then steps), bearings, CDF, table."""
     nb1, n_rings = xp.size, scale.size
     count = np.empty((nb1 - 1, n_rings), np.int64)
@@ -75,13 +75,23 @@ def sector_table(xp, x, wrapped, scale, lut_offset, lut, pad_start, ring_size, t
                 pos += size
             p[j] = pos
         p0, pn = p[0], p[nb1 - 1]
+        # A ring's end cell reaches out at least least_extent[r] (its inscribed circle): an
+        # end that certainly lies beyond the FOV's edge clips there, and needs no extent.
         a0 = p0 - size if p0 >= end else p0
         t0 = theta[a0] + (two_pi if p0 >= end else 0.0)
-        lo = t0 + _extent(a0, False, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy)
+        if (t0 - axis) - least_extent[r] < -half - 1e-9:
+            lo = -math.inf
+        else:
+            lo = t0 + _extent(a0, False, corner, dx, dy, corner_x, corner_y, theta, res, ox,
+                              oy)
         bn = pn - 1
         b0 = bn - size if bn >= end else bn
         tn = theta[b0] + (two_pi if bn >= end else 0.0)
-        hi = tn + _extent(b0, True, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy)
+        if (tn - axis) + least_extent[r] > half + 1e-9:
+            hi = math.inf
+        else:
+            hi = tn + _extent(b0, True, corner, dx, dy, corner_x, corner_y, theta, res, ox,
+                              oy)
         for j in range(nb1):
             pj = p[j]
             if pj == p0:

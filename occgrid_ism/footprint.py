@@ -466,6 +466,10 @@ class FootprintDisc:
         self._corner_x = np.array([-half_cell, -half_cell, half_cell, half_cell])
         self._corner_y = np.array([-half_cell, half_cell, -half_cell, half_cell])
         self._resolution = float(resolution)
+        # Least angular half-extent of a ring's cells: asin(s / 2 r) >= s / 2 r at the ring's
+        # farthest centre (the cell holds the circle inscribed in it).
+        outer = np.minimum((np.arange(n_rings) + 1.0) * ring_width, r_max)
+        self._least_extent = 0.5 * resolution / np.maximum(outer, 0.5 * resolution)
         # Bearing lookup. Ring R has bins_R + 1 entries of lut from offset_R on, and a bearing
         # x falls in entry floor((x + pi) * scale_R + offset_R): a monotonic function of x,
         # computed alike for cells and queries, that stays within the ring's entries for x in
@@ -681,7 +685,7 @@ class FootprintDisc:
             self._lut_offset, self._lut, self.pad_start, self.ring_size, self._theta,
             self.max_per_bin, self._corner, self.dx, self.dy, self._corner_x, self._corner_y,
             self._resolution, self.offset[0], self.offset[1], first + half, half,
-            1.0 if model is None else 1.0 / model.sigma_star)
+            1.0 if model is None else 1.0 / model.sigma_star, self._least_extent)
         return idx, count.T, mass.T, start
 
     def footprint(self, yaw, half, width, offsets=True):
