@@ -23,7 +23,10 @@ __all__ = ['DEFAULT_PRIOR_DENSITY', 'REFERENCE_RESOLUTION', 'prior_for_resolutio
 #: Resolution the package's prior was first chosen at, metres.
 REFERENCE_RESOLUTION = 0.02
 
-#: Default density, per square metre: 0.001 per 2 cm cell (EVALUATION.md, "The prior").
+#: Default density, per square metre (2.5): 0.001 per 2 cm cell. Chosen on the real logs and
+#: the moving robot with its missed detections not fused; the densities the sensors' own
+#: ranges imply are 0.7-6 (EVALUATION.md, "The prior on real buildings" and "The prior,
+#: reconciled").
 DEFAULT_PRIOR_DENSITY = -math.log1p(-0.001) / REFERENCE_RESOLUTION ** 2
 
 
