@@ -29,6 +29,43 @@ def _ndtr(x):
     return _ndtr_c(x, 0)
 
 
+#: Nodes per unit of the normal CDF table of :func:`normal_cdf`: near a node x0, Phi is its
+#: Taylor series to t^5, |t| <= 1/256, whose truncation (under 1e-17) is far below the
+#: rounding of Phi itself.
+CDF_STEP = 128
+#: The table spans [-CDF_REACH, CDF_REACH]; beyond it, scipy's ndtr.
+CDF_REACH = 8
+
+
+def cdf_table():
+    """Taylor coefficients of Phi at the nodes, shape (nodes, 6): Phi(x0), phi(x0), ..."""
+    from scipy.special import ndtr
+    x0 = np.arange(-CDF_REACH * CDF_STEP, CDF_REACH * CDF_STEP + 1) / CDF_STEP
+    density = np.exp(-0.5 * x0 * x0) / math.sqrt(2.0 * math.pi)
+    x2 = x0 * x0
+    return np.ascontiguousarray(np.stack((
+        ndtr(x0), density, -0.5 * x0 * density, (x2 - 1.0) / 6.0 * density,
+        x0 * (3.0 - x2) / 24.0 * density, (x2 * x2 - 6.0 * x2 + 3.0) / 120.0 * density),
+        axis=1))
+
+
+@njit
+def normal_cdf(x, table):
+    """Phi of each of ``x`` from the node table, within rounding of scipy.special.ndtr."""
+    out = np.empty(x.size)
+    reach = CDF_REACH - 1.0 / CDF_STEP
+    for i in range(x.size):
+        v = x[i]
+        if -reach < v < reach:
+            k = int(v * CDF_STEP + (CDF_REACH * CDF_STEP + 0.5))
+            t = v - (k - CDF_REACH * CDF_STEP) / CDF_STEP
+            c = table[k]
+            out[i] = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))))
+        else:
+            out[i] = _ndtr(v)
+    return out
+
+
 @njit
 def _chi_cdf(angle, half, inv_sigma):
     """SensorModel.chi_cdf of one angle."""
@@ -295,3 +332,40 @@ def fused_update(log_odds, observed, cells, llr, lo, hi, observe):
         if observe:
             observed[c] = True
     return True
+
+
+@njit
+def cell_edges(theta, idx, past, has_past, ring_size, axis, half, corner, dx, dy, corner_x,
+               corner_y, res, ox, oy):
+    """_DiscFootprint._cross_sections: clipped lower edges, each ring's last cell and its upper."""
+    n = idx.size
+    b = np.empty(n)
+    for i in range(n):
+        b[i] = theta[idx[i]] - axis
+        if has_past and past[i]:
+            b[i] += two_pi
+    lo = np.empty(n)
+    for i in range(1, n):
+        lo[i] = (b[i] + b[i - 1]) * 0.5
+    held = 0
+    for r in range(ring_size.size):
+        if ring_size[r] > 0:
+            held += 1
+    last = np.empty(held, np.int64)
+    hi_last = np.empty(held)
+    t = k = 0
+    for r in range(ring_size.size):
+        size = ring_size[r]
+        if size == 0:
+            continue
+        lo[t] = b[t] + _extent(idx[t], False, corner, dx, dy, corner_x, corner_y, theta, res,
+                               ox, oy)
+        end = t + size - 1
+        ext = _extent(idx[end], True, corner, dx, dy, corner_x, corner_y, theta, res, ox, oy)
+        last[k] = end
+        hi_last[k] = min(max(ext + b[end], -half), half)
+        k += 1
+        t += size
+    for i in range(n):
+        lo[i] = min(max(lo[i], -half), half)
+    return lo, last, hi_last

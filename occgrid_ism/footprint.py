@@ -330,6 +330,13 @@ class _DiscFootprint(Footprint):
 
     def _cross_sections(self):
         """``cs_lo`` of every cell, and which cells end their ring with which ``cs_hi``."""
+        if self._sections is None and kernels.enabled() and self._idx.size:
+            disc, past = self._disc, self._past
+            self._sections = kernels.kernels().cell_edges(
+                disc._theta, self._idx, np.zeros(1, bool) if past is None else past,
+                past is not None, self.ring_size, self._axis, self._half, disc._corner, disc.dx,
+                disc.dy, disc._corner_x, disc._corner_y, disc._resolution, disc.offset[0],
+                disc.offset[1])
         if self._sections is None:
             b = self.bearing
             lo = np.empty(b.size)
@@ -367,10 +374,14 @@ class _DiscFootprint(Footprint):
         key = ('mass', model.key())
         if key not in self._cache:
             lo, last, hi_last = self._cross_sections()       # clipped to the FOV
-            cdf = model.chi_cdf_inside(lo)
+            if kernels.enabled():
+                inv = 1.0 / model.sigma_star
+                cdf, cdf_last = kernels.normal_cdf(lo * inv), kernels.normal_cdf(hi_last * inv)
+            else:
+                cdf, cdf_last = model.chi_cdf_inside(lo), model.chi_cdf_inside(hi_last)
             mass = np.empty_like(cdf)
             mass[:-1] = cdf[1:]                   # one CDF per edge: the next cell's lower one
-            mass[last] = model.chi_cdf_inside(hi_last)
+            mass[last] = cdf_last
             mass -= cdf
             self._cache[key] = np.maximum(mass, 0.0, out=mass)
         return self._cache[key]

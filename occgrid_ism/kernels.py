@@ -8,11 +8,12 @@ reading, and the same functions then run them instead of whole-array numpy calls
 cells of the sector-rings in one pass over the rings),
 :meth:`~occgrid_ism.footprint.FootprintDisc.flat_cells`, and the plans and log-likelihood ratios
 of :meth:`~occgrid_ism.ism.IsmPlan.sector_rings` and :meth:`~occgrid_ism.ism.IsmPlan.cells`
-(the exact ISM's per-cell chi-masses stay numpy's: scipy's vectorised ``ndtr`` is faster there
-than a loop of calls). The kernels evaluate the same expressions in the same order, with scipy's
-own ``ndtr`` for the chi CDF; ``exp``, ``log``, ``expm1`` and ``atan2`` are the C library's,
-which may differ from numpy's vectorised ones in the last bit, so results agree to rounding
-(test_kernels.py), not always to the bit. ``OCCGRID_ISM_KERNELS=numba`` in the environment
+and the cell edges of the exact ISM's disc footprints. The kernels evaluate the same expressions
+in the same order, with scipy's own ``ndtr`` for the sector-rings' chi CDF and, for the exact
+ISM's one CDF per cell edge, :func:`normal_cdf` (a table of Taylor terms, within 3e-16 of it);
+``exp``, ``log``, ``expm1`` and ``atan2`` are the C library's, which may differ from numpy's
+vectorised ones in the last bit, so results agree to rounding (test_kernels.py), not always to
+the bit. ``OCCGRID_ISM_KERNELS=numba`` in the environment
 enables them at import; :func:`fused_update` is offered to ``LogOddsGrid.update``.
 """
 
@@ -31,6 +32,7 @@ __all__ = ['available', 'enable', 'enabled', 'disable']
 
 _ACTIVE = False
 _KERNELS = None
+_CDF_TABLE = None
 
 
 def available():
@@ -69,6 +71,19 @@ def enable():
     _ACTIVE = True
     _warm_up()
     return time.perf_counter() - start
+
+
+def cdf_table():
+    """Return the node table of the compiled normal CDF (built once)."""
+    global _CDF_TABLE
+    if _CDF_TABLE is None:
+        _CDF_TABLE = _KERNELS.cdf_table()
+    return _CDF_TABLE
+
+
+def normal_cdf(x):
+    """Phi of each of ``x`` by the compiled node table: within 3e-16 of scipy's ``ndtr``."""
+    return _KERNELS.normal_cdf(x, cdf_table())
 
 
 def fused_update(grid, cells, llr, observe=True):
