@@ -505,7 +505,7 @@ class FootprintDisc:
     def nbytes(self):
         """Bytes held by the disc's tables (a flat-offset table per map width included)."""
         return sum(v.nbytes for v in list(vars(self).values()) + list(self._flat.values())
-                   if isinstance(v, np.ndarray))
+                   if isinstance(v, np.ndarray) and v.base is None)
 
     def _count_below(self, x, inclusive_last):
         """
