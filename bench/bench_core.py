@@ -168,40 +168,56 @@ def _moving_rate(spec, model, ism, sectors, kind, seconds, zs, yaw_noise, quantu
 
 
 def _table(spec, model, pose, args, zs, yaw_noise, rng, label):
-    floor_rate, n = _floor(spec, model, pose, args.seconds, rng)
-    print(f'\n{label}; cells per reading: {n}')
+    # The floor is measured again before every row and the best is kept: on a shared machine a
+    # single measurement of it can be off by half.
+    floors, rows = [], []
+    configs = [('exact', 1, False), ('sectoral', 1, False), ('sectoral', 3, False),
+               ('sectoral', 8, False), ('sectoral', 16, False)]
+    if args.patched:
+        configs += [('exact', 1, True), ('sectoral', 3, True)]
+    for ism, sectors, patched in configs:
+        floor_rate, n = _floor(spec, model, pose, args.seconds / 2, rng)
+        floors.append(floor_rate)
+        with proposed_patches() if patched else contextlib.nullcontext():
+            fixed = None
+            if not patched:
+                mapper = OccupancyMapper(spec, ism=ism, sectors=sectors)
+                fixed = rate(lambda k: mapper.integrate(model, pose, zs[k % zs.size]),
+                             args.seconds)
+            straight, turning = (_moving_rate(spec, model, ism, sectors, kind, args.seconds,
+                                              zs, yaw_noise) for kind in ('straight', 'turning'))
+            rebuilt = None if patched else _moving_rate(
+                spec, model, ism, sectors, 'turning', args.seconds / 2, zs, yaw_noise,
+                quantum=0.0)
+        rows.append((ism, sectors, patched, fixed, straight, turning, rebuilt))
+    floor_rate = max(floors)
+    print(f'\n{label}; cells per reading: {n}; floor: best of {len(floors)} (worst '
+          f'{min(floors):.0f}/s)')
     print(f'{"configuration":<16} {"fixed r/s":>10} {"x floor":>8} {"straight":>9} '
           f'{"x floor":>8} {"turning":>8} {"x floor":>8} {"rebuilt":>8}')
     print(f'{"floor (one add)":<16} {floor_rate:>10.0f} {1.0:>8.1f}')
-    for ism, sectors in (('exact', 1), ('sectoral', 1), ('sectoral', 3), ('sectoral', 8),
-                         ('sectoral', 16)):
-        mapper = OccupancyMapper(spec, ism=ism, sectors=sectors)
-        fixed = rate(lambda k: mapper.integrate(model, pose, zs[k % zs.size]), args.seconds)
-        straight, turning = (_moving_rate(spec, model, ism, sectors, kind, args.seconds / 2,
-                                          zs, yaw_noise) for kind in ('straight', 'turning'))
-        rebuilt = _moving_rate(spec, model, ism, sectors, 'turning', args.seconds / 2, zs,
-                               yaw_noise, quantum=0.0)
-        name = 'exact' if ism == 'exact' else f'sectoral B={sectors}'
-        print(f'{name:<16} {fixed:>10.0f} {floor_rate / fixed:>8.1f} {straight:>9.0f} '
-              f'{floor_rate / straight:>8.1f} {turning:>8.0f} {floor_rate / turning:>8.1f} '
-              f'{rebuilt:>8.0f}', flush=True)
-    if args.patched:
-        with proposed_patches():
-            for ism, sectors in (('exact', 1), ('sectoral', 3)):
-                straight, turning = (
-                    _moving_rate(spec, model, ism, sectors, kind, args.seconds / 2, zs,
-                                 yaw_noise) for kind in ('straight', 'turning'))
-                name = ('exact' if ism == 'exact' else f'sectoral B={sectors}') + ' +p'
-                print(f'{name:<16} {"":>10} {"":>8} {straight:>9.0f} '
-                      f'{floor_rate / straight:>8.1f} {turning:>8.0f} '
-                      f'{floor_rate / turning:>8.1f}', flush=True)
+    by_name = {}
+    for ism, sectors, patched, fixed, straight, turning, rebuilt in rows:
+        name = ('exact' if ism == 'exact' else f'sectoral B={sectors}') + (' +p' if patched
+                                                                           else '')
+        by_name[name] = (straight, turning)
+        fixed_text = (f'{"":>10} {"":>8}' if fixed is None else
+                      f'{fixed:>10.0f} {floor_rate / fixed:>8.1f}')
+        rebuilt_text = '' if rebuilt is None else f' {rebuilt:>8.0f}'
+        print(f'{name:<16} {fixed_text} {straight:>9.0f} {floor_rate / straight:>8.1f} '
+              f'{turning:>8.0f} {floor_rate / turning:>8.1f}{rebuilt_text}')
+    for suffix in ('', ' +p') if args.patched else ('',):
+        exact, sectoral = by_name['exact' + suffix], by_name['sectoral B=3' + suffix]
+        print(f'moving exact / sectoral B=3{suffix}: straight {sectoral[0] / exact[0]:.2f}, '
+              f'turning {sectoral[1] / exact[1]:.2f}', flush=True)
 
 
 def _ten_metres(args, rng, yaw_noise):
     spec = GridSpec(0.02, 1300, 1300, -13.0, -13.0)
     model = SensorModel(math.radians(15), 0.95, 0.02, 0.005, 10.5, 0.05, 0.05, 10.0)
     zs = rng.uniform(0.5, 10.0, 1024)
-    floor_rate, n = _floor(spec, model, (0.0, -10.5, math.pi / 2), args.seconds, rng)
+    floor_rate, n = max(_floor(spec, model, (0.0, -10.5, math.pi / 2), args.seconds / 2, rng)
+                        for _ in range(3))
     rows = [('sectoral', 3, False), ('exact', 1, False)]
     if args.patched:
         rows += [('sectoral', 3, True), ('exact', 1, True)]

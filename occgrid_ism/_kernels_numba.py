@@ -369,3 +369,13 @@ def cell_edges(theta, idx, past, has_past, ring_size, axis, half, corner, dx, dy
     for i in range(n):
         lo[i] = min(max(lo[i], -half), half)
     return lo, last, hi_last
+
+
+@njit
+def table_reading(count, mass, q, odds, table, log_sigma, log_sqrt_2pi, z, ring_range,
+                  inv_sigma, lb, min_log_e):
+    """table_plan then table_llr, in one call (a moving sensor's plan serves one reading)."""
+    p1, log_norm, w_hit, w_miss, miss_keep, h, m, log_p1_end, _ = table_plan(
+        count, mass, q, odds, table, log_sigma, log_sqrt_2pi)
+    return table_llr(z, ring_range, inv_sigma, log_norm, lb, p1, w_hit, w_miss, log_p1_end,
+                     min_log_e, miss_keep, h, m, count)

@@ -257,24 +257,33 @@ class IsmPlan:
         return plan
 
     def _compiled_table(self, model, ring_range, count, mass, p, q):
-        """:meth:`sector_rings` by the compiled kernel (:mod:`occgrid_ism.kernels`)."""
+        """:meth:`sector_rings` for the compiled kernels: the plan's arrays when first needed."""
         count, mass = np.ascontiguousarray(count), np.ascontiguousarray(mass)
         self._log_miss_density = model.log_miss_density
         self.ring_range, self.n_rings = ring_range, int(ring_range.size)
         self.inv_sigma, log_sigma = _ring_constants(model, ring_range)
-        table = _occupied_table(q, int(count.sum()) + 1)
-        (self.p1, self.log_norm, self.w_hit, self.p1_w_miss, self.miss_keep, self.h, self.m,
-         self.log_p1_end, n_cells) = kernels.kernels().table_plan(
-            count, mass, q, p / (1.0 - p), table, log_sigma, _LOG_SQRT_2PI)
+        n_cells = int(count.sum())
+        # A float32 reading computes plan and ratios in one kernel call (_cell_llr_compiled);
+        # anything else computes the plan's arrays first (_plan_arrays).
+        self._pending = (count, mass, q, p / (1.0 - p), _occupied_table(q, n_cells + 1),
+                         log_sigma)
         self.min_log_e = q
         self.uniform = True
         self._form = 'table'
         self.ring_items = count.shape[0]
         self.n_items = int(count.size)
-        self.n_cells = int(n_cells)
+        self.n_cells = n_cells
         self._count = count
         self.cell_run, self.cell_item = count.T.reshape(-1), None
         return self
+
+    def _plan_arrays(self):
+        """Compute the arrays a compiled sector-ring plan left for later, if it did."""
+        pending = self.__dict__.pop('_pending', None)
+        if pending is not None:
+            arrays = kernels.kernels().table_plan(*pending, _LOG_SQRT_2PI)
+            (self.p1, self.log_norm, self.w_hit, self.p1_w_miss, self.miss_keep, self.h,
+             self.m, self.log_p1_end) = arrays[:8]
 
     @classmethod
     def cells(cls, model, ring_range, ring_size, mass, prior):
@@ -387,6 +396,7 @@ class IsmPlan:
 
     def _item_llr(self, z):
         """:meth:`item_llr`, for a sector-ring table as an ``(n_rings, B)`` view."""
+        self._plan_arrays()
         terms = self._ring_terms(z)
         if terms is None:
             # No configuration can produce z (its density underflows everywhere): no evidence.
@@ -451,6 +461,14 @@ class IsmPlan:
     def _cell_llr_compiled(self, z):
         """:meth:`cell_llr` in float32 by the compiled kernels (:mod:`occgrid_ism.kernels`)."""
         space = kernels.kernels()
+        pending = self.__dict__.get('_pending')
+        if pending is not None and self.__dict__.setdefault('_readings', 0) > 0:
+            self._plan_arrays()                   # a plan read again (a fixed sensor's): keep it
+        elif pending is not None:
+            self._readings = 1
+            return space.table_reading(*pending, _LOG_SQRT_2PI, float(z), self.ring_range,
+                                       self.inv_sigma,
+                                       float(self._log_miss_density(float(z))), self.min_log_e)
         terms = (float(z), self.ring_range, self.inv_sigma, self.log_norm,
                  float(self._log_miss_density(float(z))), self.p1, self.w_hit, self.p1_w_miss,
                  self.log_p1_end, self.min_log_e, self.miss_keep)

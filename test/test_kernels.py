@@ -56,8 +56,10 @@ def test_disc_groups_masses_and_plans_equal_the_numpy_path(numba_kernels, seed):
         plan = IsmPlan.sector_rings(model, disc.ring_range, count, mass, prior)
         fp = disc.footprint(yaw, fov / 2, 700)[0]
         exact = prepare_ism(model, fp, prior)
+        # A plan's first reading, its second (a kept plan) and its float64 items.
         return (idx, count, mass, disc.flat_cells(idx, 700, 12345), plan.cell_llr(z, np.float32),
-                fp.detection_mass(model), exact.cell_llr(z, np.float32))
+                fp.detection_mass(model), exact.cell_llr(z, np.float32),
+                plan.cell_llr(z, np.float32), plan.item_llr(z))
 
     ref, got = _both(reading)
     for k in (0, 1, 3):                           # places, counts, cells: exactly
@@ -67,9 +69,10 @@ def test_disc_groups_masses_and_plans_equal_the_numpy_path(numba_kernels, seed):
     # Chi-masses: atan2 of the C library against numpy's, within rounding.
     np.testing.assert_allclose(got[2], ref[2], rtol=0, atol=1e-13)
     np.testing.assert_allclose(got[5], ref[5], rtol=0, atol=1e-13)
-    for k in (4, 6):                              # float32 log-likelihood ratios
+    for k in (4, 6, 7):                           # float32 log-likelihood ratios
         assert got[k].dtype == np.float32 and got[k].shape == ref[k].shape
         np.testing.assert_allclose(got[k], ref[k], rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(got[8], ref[8], rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize('ism', ['sectoral', 'exact'])
