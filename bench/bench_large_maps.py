@@ -305,12 +305,13 @@ def _node(a):
           f'topic moving {0.5 * a.seconds:g} m at 50 Hz, publish at 2 Hz, a map subscriber'
           + (f'; package from {a.core}' if a.core else ''))
     print(f'{"store":<6} {"res":>5} {"cells":>11} {"VmHWM":>7} {"VmRSS":>7} {"maps":>5} '
-          f'{"CPU s":>6} {"fused":>6}')
+          f'{"CPU s":>6} {"sent":>5} {"fused":>6}  dropped')
     for resolution in _floats(a.resolutions):
         for store in a.stores.split(','):
             r = _node_once(a, resolution, store)
             print(f'{store:<6} {resolution:>5g} {r["cells"]:>11,} {r["VmHWM"]:>5.0f}MB '
-                  f'{r["VmRSS"]:>5.0f}MB {r["maps"]:>5} {r["cpu_s"]:>6.1f} {r["fused"]:>6}',
+                  f'{r["VmRSS"]:>5.0f}MB {r["maps"]:>5} {r["cpu_s"]:>6.1f} {r["sent"]:>5} '
+                  f'{r["fused"]:>6}  {r["dropped"]}',
                   flush=True)
 
 
@@ -381,8 +382,13 @@ def _node_once(a, resolution, store):
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
     fused = [line for line in out.splitlines() if 'fused ' in line]
+    drops = [line for line in out.splitlines() if 'dropped a reading (' in line]
+    reasons = sorted({line.split('dropped a reading (')[1].split(':')[0].split(')')[0]
+                      for line in drops})
     status.update({'cells': n * n, 'maps': len(maps),
-                   'fused': fused[-1].split('fused ')[1].split()[0] if fused else '?'})
+                   'fused': fused[-1].split('fused ')[1].split()[0] if fused else '?',
+                   'dropped': (fused[-1].split('dropped ')[1].split(':')[0] if fused else '?')
+                   + (f' ({", ".join(reasons)})' if reasons else ''), 'sent': sent})
     return status
 
 
