@@ -14,7 +14,7 @@ ISM's one CDF per cell edge, :func:`normal_cdf` (a table of Taylor terms, within
 ``exp``, ``log``, ``expm1`` and ``atan2`` are the C library's, which may differ from numpy's
 vectorised ones in the last bit, so results agree to rounding (test_kernels.py), not always to
 the bit. ``OCCGRID_ISM_KERNELS=numba`` in the environment
-enables them at import; :func:`fused_update` is offered to ``LogOddsGrid.update``.
+enables them at their first use; :func:`fused_update` is offered to ``LogOddsGrid.update``.
 """
 
 import math
@@ -42,13 +42,22 @@ def available():
 
 def enabled():
     """Whether the compiled kernels are in use."""
+    if _WANTED and not _ACTIVE:
+        _enable_wanted()
     return _ACTIVE
+
+
+def _enable_wanted():
+    """Enable the kernels that ``OCCGRID_ISM_KERNELS=numba`` asked for, once (first use)."""
+    global _WANTED
+    _WANTED = False
+    enable()
 
 
 def disable():
     """Go back to the numpy path."""
-    global _ACTIVE
-    _ACTIVE = False
+    global _ACTIVE, _WANTED
+    _ACTIVE = _WANTED = False
 
 
 def enable():
@@ -121,5 +130,6 @@ def _warm_up():
         prepare_ism(model, fp, 0.01).cell_llr(0.5, np.float32)
 
 
-if os.environ.get('OCCGRID_ISM_KERNELS', 'numpy') == 'numba' and _HAVE_NUMBA:
-    enable()
+#: Set by ``OCCGRID_ISM_KERNELS=numba``: enable at the first use (not at import, which the
+#: warm-up's own imports would make circular). Without numba that first use raises.
+_WANTED = os.environ.get('OCCGRID_ISM_KERNELS', 'numpy') == 'numba'
