@@ -407,6 +407,7 @@ class OccupancyMapper:
         elif not math.isfinite(z):
             raise ValueError(f'z={z!r} is not a reading (NaN and -Inf carry no evidence)')
         if self.grow:
+            self._check_budget(model)           # a reading to drop must not grow the map
             self._cover(model, pose)
         view = self._view(model, pose)
         if view.plan is None:

@@ -195,6 +195,11 @@ def test_growth_stops_at_its_limit_and_poses_beyond_it_are_off_map():
         assert (mapper.spec.width, mapper.spec.height) == (64, 64), 'no growth for a far pose'
     with pytest.raises(ValueError, match='pose'):
         mapper.integrate(MODEL, (math.nan, 1.0, 0.0), 1.0)
+    huge = SensorModel(math.radians(90), 0.9, 0.02, 0.01, 500.0, 0.05, 0.05, 400.0)
+    with pytest.raises(ReadingDropped) as caught:
+        mapper.integrate(huge, (1.0, 1.0, 0.0), 10.0)
+    assert caught.value.reason == 'too_large'
+    assert (mapper.spec.width, mapper.spec.height) == (64, 64), 'a dropped reading grew it'
     # Inside the largest map (12.8 m a side): it grows to its limit, cutting the reach.
     assert mapper.integrate(MODEL, (11.5, 1.0, 0.0), 2.0) > 0
     spec = mapper.spec
