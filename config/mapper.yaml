@@ -9,7 +9,8 @@ ism_mapper:
     origin: [-5.0, 0.0]
     ism: sectoral
     sectors: 3                # the paper's B = 3
-    prior: 0.001              # chosen by measurement, see EVALUATION.md
+    prior: 0.001              # 2.5 obstacles per m^2 at 2 cm cells (0 = from prior_density)
+    fuse_misses: true         # the paper's sweep fuses +Inf (missed detections) as free space
     clamp_min: 0.12
     clamp_max: 0.97
     ring_width: 0.0           # 0 = resolution

@@ -15,6 +15,8 @@ ism_mapper:
     width: 260
     height: 180
     origin: [-0.5, -0.5]
+    prior: 0.0                # from prior_density (2.5 obstacles per m^2): 0.0062 at 5 cm
+    fuse_misses: false        # +Inf clears nothing: a moving ring misses oblique walls often
     ism: sectoral
     sectors: 3
     clamp_min: 0.12

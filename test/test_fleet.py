@@ -37,7 +37,8 @@ def _distance_to_path(x, y, path):
 
 def test_two_robots_feed_one_mapper_and_their_frames_never_mix(tmp_path):
     params = {'resolution': 0.05, 'width': 340, 'height': 220, 'origin': [-0.5, -0.5],
-              'prior': 0.01, 'publish_rate': 5.0, 'map_path': str(tmp_path / 'fleet'),
+              'prior': 0.01, 'fuse_misses': True, 'publish_rate': 5.0,
+              'map_path': str(tmp_path / 'fleet'),
               'sensors.names': ['r1', 'r2'],
               'sensors.r1.topic': '/robot1/left/range', 'sensors.r1.preset': 'vl53l0x',
               'sensors.r2.topic': '/robot2/left/range', 'sensors.r2.preset': 'vl53l0x'}

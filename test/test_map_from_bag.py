@@ -94,7 +94,7 @@ def _write_bag(path, messages, storage='sqlite3'):
 
 def _params_file(path, sensor, key='ism_mapper', **extra):
     values = {'resolution': SPEC.resolution, 'width': SPEC.width, 'height': SPEC.height,
-              'origin': [SPEC.origin_x, SPEC.origin_y], 'prior': PRIOR,
+              'origin': [SPEC.origin_x, SPEC.origin_y], 'prior': PRIOR, 'fuse_misses': True,
               'map_path': str(path.parent / 'unused'),
               'sensors': {'names': ['sonar'], 'sonar': dict({'preset': 'generic'}, **sensor)}}
     values.update(extra)

@@ -29,7 +29,8 @@ POSE = (0.0, 0.05, math.pi / 2)
 def _params(tmp_path, **extra):
     values = {
         'resolution': 0.05, 'width': 60, 'height': 100, 'origin': [-1.5, 0.0],
-        'prior': 0.05, 'publish_rate': 20.0, 'map_path': str(tmp_path / 'saved'),
+        'prior': 0.05, 'fuse_misses': True, 'publish_rate': 20.0,
+        'map_path': str(tmp_path / 'saved'),
         'sensors.names': ['front'], 'sensors.front.topic': 'front_range',
         'sensors.front.preset': 'generic', 'sensors.front.pose': list(POSE),
     }

@@ -10,9 +10,10 @@ __all__ = ['DROP_REASONS', 'FusionCounters', 'Throttle', 'fusion_status']
 #: (NaN), ``out_of_range``, ``bad_limits``, ``bad_fov``; poses: ``no_pose`` (no pose within
 #: ``pose_tolerance``), ``no_transform`` (no transform within ``transform_tolerance``); the
 #: core: ``off_map`` (the footprint cannot touch the map), ``too_large`` (over the cell budget
-#: of one reading), ``rejected`` (another refusal of the core); ``error`` (anything else).
+#: of one reading), ``rejected`` (another refusal of the core); ``error`` (anything else);
+#: and ``miss_not_fused``: a valid +Inf reading left out by ``fuse_misses: false`` (policy).
 DROP_REASONS = ('too_close', 'invalid', 'out_of_range', 'bad_limits', 'bad_fov', 'no_pose',
-                'no_transform', 'off_map', 'too_large', 'rejected', 'error')
+                'no_transform', 'off_map', 'too_large', 'rejected', 'error', 'miss_not_fused')
 
 #: A stamp further in the past than this is left out of the latency figures (a log replayed
 #: with its old stamps, a clock that is not this machine's).

@@ -46,9 +46,7 @@ class IsmMapper(Node):
         for name, value in vars(self.config).items():
             setattr(self, name, value)
         _, self.mapper = build_mapper(self.config)
-        self.fusion = RangeFusion(self.mapper, self.sensors, self.frame_id,
-                                  self.robot_pose_topic, self.pose_tolerance,
-                                  self.transform_tolerance, self.max_tilt, self._log)
+        self.fusion = RangeFusion.from_config(self.mapper, self.config, self._log)
         self._published_received = -1
         self._map_publications = 0
         self.window_shifts = 0

@@ -363,9 +363,7 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
     from types import SimpleNamespace
     names = names or TopicNames()
     spec, mapper = build_mapper(config)
-    fusion = RangeFusion(mapper, config.sensors, config.frame_id, config.robot_pose_topic,
-                         config.pose_tolerance, config.transform_tolerance, config.max_tilt,
-                         log)
+    fusion = RangeFusion.from_config(mapper, config, log)
     reader = _open_bag(path)
     start = time.perf_counter()
     messages = {}

@@ -9,10 +9,11 @@ import math
 from types import SimpleNamespace
 
 from occgrid_ism.grid import GridSpec
-from occgrid_ism.mapping import DEFAULT_PRIOR, ISM_KINDS, OccupancyMapper, STORAGE_KINDS
+from occgrid_ism.mapping import ISM_KINDS, OccupancyMapper, STORAGE_KINDS
 from occgrid_ism.nodes.parameters import ParameterError, validate_topic
 from occgrid_ism.nodes.pose_sources import ROBOT_POSE_TYPES
 from occgrid_ism.nodes.sensor_setup import declare_sensors
+from occgrid_ism.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
 from occgrid_ism.tiles import TILE_SIZES
 from rclpy.parameter import Parameter
 
@@ -76,7 +77,14 @@ def declare_mapper(declare):
                       'sensor has a mount)')
     c.ism = d('ism', 'sectoral', f'Inverse sensor model, one of {ISM_KINDS}')
     c.sectors = d('sectors', 3, 'Sectors B of the sectoral ISM', 1, 1024)
-    c.prior = d('prior', DEFAULT_PRIOR, 'ISM prior P(o(c)) of a cell', 1e-6, 0.999)
+    c.prior = d('prior', 0.0, 'ISM prior P(o(c)) of a cell; 0 derives it from prior_density '
+                'at the resolution', 0.0, 0.999)
+    c.prior_density = d('prior_density', DEFAULT_PRIOR_DENSITY,
+                        'Obstacle density of the world, per square metre: the prior of a cell '
+                        'of edge a is 1 - exp(-density a^2) (used when prior is 0)', 1e-3, 1e5)
+    c.fuse_misses = d('fuse_misses', False,
+                      'Fuse +Inf readings (no return within range) as free space along the '
+                      'whole FOV; off, they are counted (miss_not_fused) and change nothing')
     c.clamp_min = d('clamp_min', 0.12, 'Lower probability clamp of the map', 0.001, 0.499)
     c.clamp_max = d('clamp_max', 0.97, 'Upper probability clamp of the map', 0.501, 0.999)
     c.ring_width = d('ring_width', 0.0, 'Range bin, metres; 0 = resolution', 0.0, 10.0)
@@ -134,6 +142,7 @@ def _validate(c):
         raise ParameterError(f"parameter 'frame_id' is {c.frame_id!r}; allowed: a non-empty "
                              'frame id')
     c.frame_id = c.frame_id.strip('/')
+    _resolve_prior(c)
     if not c.map_path:
         raise ParameterError("parameter 'map_path' is empty; allowed: a path without extension")
     _validate_storage(c)
@@ -165,6 +174,14 @@ def _validate_storage(c):
         raise ParameterError(f"parameter 'robot_frame' is {c.robot_frame!r}; allowed: a "
                              'non-empty frame id')
     c.robot_frame = c.robot_frame.strip('/')
+
+
+def _resolve_prior(c):
+    if c.prior == 0.0:
+        c.prior = prior_for_resolution(c.resolution, c.prior_density)
+    elif c.prior < 1e-6:
+        raise ParameterError(f"parameter 'prior' is {c.prior!r}; allowed: 0 (from "
+                             'prior_density) or [1e-6, 0.999]')
 
 
 def build_mapper(c):

@@ -45,13 +45,26 @@ class RangeFusion:
         Tilt (radians) of a sensor frame from the map plane beyond which a warning is logged.
     log : callable
         ``log(level, text)`` with level ``'info'``, ``'warning'`` or ``'error'``.
+    fuse_misses : bool
+        Fuse ``+Inf`` readings (REP 117: no return within range) as free space along the whole
+        FOV. Off (the default, as nav2's ``clear_on_max_reading``), they are counted as
+        ``miss_not_fused`` and change nothing: a moving sensor that misses an oblique wall
+        again and again would otherwise clear it and what lies behind it (EVALUATION.md).
 
     """
 
+    @classmethod
+    def from_config(cls, mapper, config, log=lambda level, text: None):
+        """Build the per-reading path of a configuration from ``declare_mapper``."""
+        return cls(mapper, config.sensors, config.frame_id, config.robot_pose_topic,
+                   config.pose_tolerance, config.transform_tolerance, config.max_tilt, log,
+                   config.fuse_misses)
+
     def __init__(self, mapper, sensors, map_frame, robot_pose_topic='robot_pose',
                  pose_tolerance=0.1, transform_tolerance=0.3, max_tilt=0.35,
-                 log=lambda level, text: None):
+                 log=lambda level, text: None, fuse_misses=False):
         self.mapper = mapper
+        self.fuse_misses = bool(fuse_misses)
         self.sensors = list(sensors)
         self.robot_pose_topic = robot_pose_topic
         self.log = log
@@ -177,6 +190,9 @@ class RangeFusion:
                                        msg.max_range, sensor.device.fov, sensor.device.segments)
             if reading.kind == 'drop':
                 return self._drop(sensor, reading.reason, reading.detail)
+            if reading.kind == 'miss' and not self.fuse_misses:
+                self.counters.count_dropped(sensor.name, 'miss_not_fused')   # policy: no log
+                return 'dropped'
             self._check_fov(sensor, float(msg.field_of_view))
             stamp = stamp_ns(msg.header.stamp)
             source = self._source[sensor.name]
