@@ -44,16 +44,24 @@ WARM_UP = 400
 BYTES_A_CELL_BEFORE = 56
 
 
-def rate(fn, seconds, warm_up=1):
-    """Measure calls per second of ``fn`` over about ``seconds``, after ``warm_up`` calls."""
+def rate(fn, seconds, warm_up=1, windows=1):
+    """
+    Measure calls per second of ``fn`` over about ``seconds``, after ``warm_up`` calls.
+
+    With ``windows`` > 1 the time is split into as many windows and the best is returned:
+    on a shared machine a burst of other work then spoils one window, not the figure.
+    """
     for k in range(warm_up):
         fn(k)
-    n, start = warm_up, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        for _ in range(20):
-            fn(n)
-            n += 1
-    return (n - warm_up) / (time.perf_counter() - start)
+    n, best = warm_up, 0.0
+    for _ in range(windows):
+        first, start = n, time.perf_counter()
+        while time.perf_counter() - start < seconds / windows:
+            for _ in range(20):
+                fn(n)
+                n += 1
+        best = max(best, (n - first) / (time.perf_counter() - start))
+    return best
 
 
 def trajectory(kind, k, rng_yaw):
@@ -155,7 +163,7 @@ def _floor(spec, model, pose, seconds, rng):
     def floor(k):
         grid[cells] += llr
 
-    return rate(floor, seconds), cells.size
+    return rate(floor, seconds, windows=3), cells.size
 
 
 def _moving_rate(spec, model, ism, sectors, kind, seconds, zs, yaw_noise, quantum=0.5):
@@ -164,7 +172,7 @@ def _moving_rate(spec, model, ism, sectors, kind, seconds, zs, yaw_noise, quantu
     def fuse(k):
         mapper.integrate(model, trajectory(kind, k, yaw_noise), zs[k % zs.size])
 
-    return rate(fuse, seconds, warm_up=WARM_UP)
+    return rate(fuse, seconds, warm_up=WARM_UP, windows=3)
 
 
 def _table(spec, model, pose, args, zs, yaw_noise, rng, label):
@@ -183,7 +191,7 @@ def _table(spec, model, pose, args, zs, yaw_noise, rng, label):
             if not patched:
                 mapper = OccupancyMapper(spec, ism=ism, sectors=sectors)
                 fixed = rate(lambda k: mapper.integrate(model, pose, zs[k % zs.size]),
-                             args.seconds)
+                             args.seconds, windows=3)
             straight, turning = (_moving_rate(spec, model, ism, sectors, kind, args.seconds,
                                               zs, yaw_noise) for kind in ('straight', 'turning'))
             rebuilt = None if patched else _moving_rate(
