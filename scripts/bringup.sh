@@ -6,20 +6,24 @@
 #
 #   ./scripts/bringup.sh [--live] [--scene FILE] [--ism sectoral|exact] [--sectors B] [--prior P]
 #                        [--steps N] [--sweeps N] [--out DIR]
-#                        [--robot [--ring FILE] [--mapper-params FILE] [--time-scale S]]
+#                        [--robot [--rolling] [--ring FILE] [--mapper-params FILE]
+#                                 [--time-scale S]]
 #
 # --live keeps the nodes running until Ctrl-C. --ring: robot_simulator parameters (default
 # config/robot_simulator.yaml), --mapper-params: ism_mapper parameters for it (default
-# config/robot.yaml; the grid follows the scene's bounds). Map files go to DIR (default out/),
+# config/robot.yaml; the grid follows the scene's bounds). --rolling: a 12 m rolling window
+# that follows the robot (config/rolling.yaml). Map files go to DIR (default out/),
 # node logs to DIR/log/. Exit code: 0 done, 2 the map could not be completed, 130 interrupted,
 # 1 bad usage or set-up failure.
 set -euo pipefail
-usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
 live=0; scene=''; mapper_args=(); out=out; robot=0; ring=''; robot_params=''; time_scale=''
+rolling=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --live) live=1 ;;
     --robot) robot=1 ;;
+    --rolling) robot=1; rolling=1 ;;
     --ring) ring="$(realpath "$2")"; shift ;;
     --mapper-params) robot_params="$(realpath "$2")"; shift ;;
     --time-scale) time_scale="$2"; shift ;;
@@ -48,10 +52,13 @@ sim_args=()
 if [ "$robot" = 1 ]; then
   simulator=robot_simulator
   sim_params="${ring:-$share/config/robot_simulator.yaml}"
-  mapper_params="${robot_params:-$share/config/robot.yaml}"
   scene="${scene:-$share/config/scenes/apartment.yaml}"
-  # The grid covers the scene's bounds, at the resolution of the mapper's parameter file.
-  read -r grid_origin grid_width grid_height < <(python3 - "$scene" "$mapper_params" <<'PY'
+  if [ "$rolling" = 1 ]; then
+    mapper_params="${robot_params:-$share/config/rolling.yaml}"
+  else
+    mapper_params="${robot_params:-$share/config/robot.yaml}"
+    # The grid covers the scene's bounds, at the resolution of the mapper's parameter file.
+    read -r grid_origin grid_width grid_height < <(python3 - "$scene" "$mapper_params" <<'PY'
 import math, sys, yaml
 from occgrid_ism.scene import load_scene
 x0, y0, x1, y1 = load_scene(sys.argv[1]).bounds
@@ -59,8 +66,9 @@ with open(sys.argv[2]) as f:
     res = yaml.safe_load(f)['ism_mapper']['ros__parameters'].get('resolution', 0.02)
 print(f'[{x0},{y0}]', math.ceil((x1 - x0) / res), math.ceil((y1 - y0) / res))
 PY
-  )
-  mapper_args+=(-p "origin:=$grid_origin" -p "width:=$grid_width" -p "height:=$grid_height")
+    )
+    mapper_args+=(-p "origin:=$grid_origin" -p "width:=$grid_width" -p "height:=$grid_height")
+  fi
   [ -n "$time_scale" ] && sim_args+=(-p "time_scale:=$time_scale")
   [ "$live" = 1 ] && sim_args+=(-p laps:=0)
 else

@@ -65,6 +65,9 @@ def occupancy_grid_msg(spec, data, stamp):
     msg.info.width = spec.width
     msg.info.height = spec.height
     msg.info.origin = pose_msg(spec.origin_x, spec.origin_y, 0.0)
+    if isinstance(data, array) and data.typecode == 'b':
+        msg.data = data                               # the grid's own cache, kept as it is
+        return msg
     values = array('b')
     values.frombytes(memoryview(data).cast('B'))     # no intermediate copy of the map
     msg.data = values

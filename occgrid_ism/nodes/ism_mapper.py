@@ -6,7 +6,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
-import numpy as np
 from occgrid_ism.map_io import save_grid
 from occgrid_ism.nodes.conversions import occupancy_grid_msg
 from occgrid_ism.nodes.diagnostics import fusion_status
@@ -28,9 +27,6 @@ __all__ = ['IsmMapper', 'main']
 
 #: Seconds between checks of a rolling window's centre against the robot's position.
 FOLLOW_PERIOD = 0.05
-
-#: Published data of a message before it gets the grid's own (see publish_map).
-_NO_DATA = np.empty(0, dtype=np.int8)
 
 #: Message classes of the robot pose types (see ROBOT_POSE_TYPES).
 _ROBOT_POSE_CLASSES = {'pose_stamped': PoseStamped, 'odometry': Odometry,
@@ -258,9 +254,8 @@ class IsmMapper(Node):
         """
         if self.rolling_window:
             self.follow_robot()
-        data = self.mapper.grid.published_data()
-        msg = occupancy_grid_msg(self.spec, _NO_DATA, self.get_clock().now().to_msg())
-        msg.data = data                       # an array('b'): the message keeps it as it is
+        msg = occupancy_grid_msg(self.spec, self.mapper.grid.published_data(),
+                                 self.get_clock().now().to_msg())
         self.map_pub.publish(msg)
         self._publish_received()
         self._map_publications += 1

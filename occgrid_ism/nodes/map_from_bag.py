@@ -22,7 +22,7 @@ import re
 import sys
 import time
 
-from occgrid_ism.map_io import save_map
+from occgrid_ism.map_io import save_grid
 from occgrid_ism.nodes.mapper_config import build_mapper, declare_mapper, FileParameters
 from occgrid_ism.nodes.parameters import ParameterError
 from occgrid_ism.nodes.pose_sources import pose_of_message, ROBOT_POSE_TYPES
@@ -475,13 +475,12 @@ def summary(result):
 def save_outputs(result, map_path, png=False):
     """Write ``<map_path>.pgm``/``.yaml`` as ism_mapper saves them (and ``.png``); the paths."""
     from occgrid_ism.render import render_map
-    grid, spec = result.mapper.grid, result.spec
-    observed = grid.known().reshape(spec.height, spec.width)
-    probability = grid.probability()
+    grid, spec = result.mapper.grid, result.mapper.spec      # a growing map's own
     try:
-        paths = list(save_map(map_path, probability, observed, spec))
+        paths = list(save_grid(map_path, grid))
         if png:
-            render_map(f'{map_path}.png', probability, observed, spec,
+            observed = grid.known().reshape(spec.height, spec.width)
+            render_map(f'{map_path}.png', grid.probability(), observed, spec,
                        robot_path=result.path or None)
             paths.append(f'{map_path}.png')
     except (OSError, ValueError) as exc:
