@@ -105,3 +105,38 @@ def test_impossible_reading_adds_nothing_either_way(numba_kernels):
         assert np.all(plan.cell_llr(1e200, np.float32) == 0.0)
         kernels.disable()
         assert np.all(plan.cell_llr(1e200, np.float32) == 0.0)
+
+
+def test_cells_with_their_base_and_footprints_without_offsets():
+    """The two options the proposed mapper change uses, against the plain calls (numpy)."""
+    kernels.disable()
+    model = SensorModel(math.radians(30), 0.9, 0.02, 0.01, 2.5, 0.05, 0.05, 2.0)
+    disc = FootprintDisc(0.02, (0.5, 0.0), model.r_min, model.r_max)
+    idx = disc.sector_groups(2.9, model.fov / 2, 3, model)[0]
+    np.testing.assert_array_equal(disc.flat_cells(idx, 400, 4321),
+                                  disc.flat_cells(idx, 400) + 4321)
+    fp, dx, dy = disc.footprint(2.9, model.fov / 2, 400)
+    bare, none_x, none_y = disc.footprint(2.9, model.fov / 2, 400, offsets=False)
+    assert none_x is None and none_y is None
+    np.testing.assert_array_equal(bare.cells, fp.cells)
+    np.testing.assert_array_equal(fp.cells, dy.astype(np.int64) * 400 + dx)
+
+
+@pytest.mark.parametrize('observe', [True, False])
+def test_fused_update_fuses_what_the_grid_update_fuses(numba_kernels, observe):
+    from occgrid_ism.grid import LogOddsGrid
+    rng = np.random.default_rng(5)
+    spec = GridSpec(0.05, 60, 50)
+    reference, fused = LogOddsGrid(spec), LogOddsGrid(spec)
+    for _ in range(20):
+        cells = rng.choice(spec.size, 700, replace=False)
+        llr = rng.normal(0.0, 1.5, cells.size).astype(np.float32)
+        reference.update(cells, llr, observe=observe)
+        assert kernels.fused_update(fused, cells, llr, observe)
+    np.testing.assert_array_equal(fused.log_odds, reference.log_odds)
+    np.testing.assert_array_equal(fused.observed, reference.observed)
+    assert np.any(reference.log_odds == np.float32(reference.log_odds_max))   # clamps reached
+    before = fused.log_odds.copy()
+    llr[3] = np.nan
+    assert not kernels.fused_update(fused, cells, llr, observe)
+    np.testing.assert_array_equal(fused.log_odds, before)
