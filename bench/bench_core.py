@@ -78,8 +78,9 @@ def trajectory(kind, k, rng_yaw):
 
 def _fused_update(self, cells, llr, observe=True, where=None):
     """Proposed LogOddsGrid.update: one finiteness test of the sums, one clip, marks as needed."""
-    if kernels.enabled() and where is None and getattr(self, '_changed', None) is None:
-        if not kernels.fused_update(self, cells, llr, observe):
+    if kernels.enabled():
+        from occgrid_ism.grid import RUN_SHIFT
+        if not kernels.fused_update(self, cells, llr, observe, self._changed, RUN_SHIFT):
             raise ValueError('llr holds non-finite values; the map was not changed')
         return
     value = self.log_odds[cells]

@@ -319,18 +319,21 @@ def table_plan(count, mass, q, odds, table, log_sigma, log_sqrt_2pi):
 
 
 @njit
-def fused_update(log_odds, observed, cells, llr, lo, hi, observe):
+def fused_update(log_odds, observed, cells, llr, lo, hi, observe, changed, run_shift):
     """LogOddsGrid.update in two passes: refuse non-finite llr, then add, clamp and mark."""
     for i in range(llr.size):
         if not math.isfinite(llr[i]):
             return False
     lo32, hi32 = np.float32(lo), np.float32(hi)
+    mark = changed.size > 0
     for i in range(cells.size):
         c = cells[i]
         v = log_odds[c] + llr[i]
         log_odds[c] = min(max(v, lo32), hi32)
         if observe:
             observed[c] = True
+        if mark:
+            changed[c >> run_shift] = True
     return True
 
 

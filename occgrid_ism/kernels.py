@@ -95,17 +95,23 @@ def normal_cdf(x):
     return _KERNELS.normal_cdf(x, cdf_table())
 
 
-def fused_update(grid, cells, llr, observe=True):
+def fused_update(grid, cells, llr, observe=True, changed=None, run_shift=0):
     """
     Add ``llr`` to ``grid``'s log-odds of ``cells``, clamp, mark observed: one compiled pass.
 
     For :meth:`LogOddsGrid.update <occgrid_ism.grid.LogOddsGrid.update>` when the kernels are
-    enabled; the same values (float32 add, then the clamps as float32). Returns False, the map
-    unchanged, if ``llr`` holds a non-finite value.
+    enabled; the same values (float32 add, then the clamps as float32). ``changed`` (bool, one
+    flag per run of ``2 ** run_shift`` flat cells), if given, gets the runs of ``cells``
+    marked, as the grid's publish cache needs. Returns False, the map unchanged, if ``llr``
+    holds a non-finite value.
     """
     return _KERNELS.fused_update(grid.log_odds, grid.observed, cells,
                                  np.asarray(llr, dtype=np.float32), grid.log_odds_min,
-                                 grid.log_odds_max, bool(observe))
+                                 grid.log_odds_max, bool(observe),
+                                 _NO_RUNS if changed is None else changed, int(run_shift))
+
+
+_NO_RUNS = np.zeros(0, bool)
 
 
 def kernels():

@@ -140,3 +140,14 @@ def test_fused_update_fuses_what_the_grid_update_fuses(numba_kernels, observe):
     llr[3] = np.nan
     assert not kernels.fused_update(fused, cells, llr, observe)
     np.testing.assert_array_equal(fused.log_odds, before)
+
+
+def test_fused_update_marks_the_runs_a_publish_cache_needs(numba_kernels):
+    from occgrid_ism.grid import LogOddsGrid, RUN_SHIFT
+    spec = GridSpec(0.05, 64, 40)
+    grid = LogOddsGrid(spec)
+    changed = np.zeros((spec.size >> RUN_SHIFT) + 1, bool)
+    cells = np.array([5, 70, 71, 2000, spec.size - 1])
+    assert kernels.fused_update(grid, cells, np.full(cells.size, 0.5, np.float32), True,
+                                changed, RUN_SHIFT)
+    np.testing.assert_array_equal(np.flatnonzero(changed), np.unique(cells >> RUN_SHIFT))
