@@ -125,9 +125,7 @@ def _patched_place(self, model, pose):
         fp = None
     else:
         fp = disc.footprint(yaw, half, stride, offsets=False)[0]
-        idx, relative = None, fp.cells
-        if inside:
-            relative += base
+        idx, relative = None, fp.cells + base if inside else fp.cells
     if inside:
         cells, on_grid = relative, None
     else:
