@@ -1,7 +1,7 @@
 """
 Time per reading as cells per reading grow, and as the number of sectors grows.
 
-python3 bench/bench_scaling.py [--seconds 1.0]
+python3 bench/bench_scaling.py [--seconds 1.0] [--kernels numpy|numba]
 
 Fixed sensor, 15 degree FOV, paper noise model. N grows from about 2,000 to about 130,000 cells
 per reading (resolution 4 -> 1 cm, range 5 -> 10 m); the exponent is the slope of log(time)
@@ -13,6 +13,7 @@ import math
 
 from bench_core import rate
 import numpy as np
+from occgrid_ism import kernels
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.mapping import OccupancyMapper
 from occgrid_ism.sensor_model import SensorModel
@@ -40,7 +41,11 @@ def _time_per_reading(spec, model, ism, sectors, seconds):
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--seconds', type=float, default=1.0)
+    parser.add_argument('--kernels', choices=('numpy', 'numba'), default='numpy',
+                        help='the numpy path (the default) or the compiled kernels')
     args = parser.parse_args()
+    if args.kernels == 'numba':
+        print(f'numba kernels enabled in {kernels.enable():.2f} s')
     print(f'{"cell":>6} {"range":>6} {"N":>8} {"exact us":>9} {"B=3 us":>8} {"B=3 ns/cell":>11}')
     ns, times = [], {'exact': [], 'sectoral': []}
     for resolution, r_max in SETUPS:
