@@ -11,6 +11,7 @@ from array import array
 import math
 
 import numpy as np
+from occgrid_ism import kernels
 
 __all__ = ['GridSpec', 'LogOddsGrid', 'logit', 'KNOWN_LOG_ODDS', 'RUN_SHIFT']
 
@@ -173,16 +174,22 @@ class LogOddsGrid:
         already are (a fixed sensor's footprint, marked since the last :meth:`reset`).
         ``where`` is :meth:`locate` of ``cells``, if the caller kept it.
         """
-        llr = np.asarray(llr, dtype=np.float32)
-        if not np.isfinite(llr).all():
-            raise ValueError('llr holds non-finite values; the map was not changed')
+        if kernels.enabled():
+            # One compiled pass: add, clamp, mark observed and the publish cache's runs.
+            if not kernels.fused_update(self, cells, llr, observe, self._changed, RUN_SHIFT):
+                raise ValueError('llr holds non-finite values; the map was not changed')
+            return
         value = self.log_odds[cells]
-        value += llr
-        np.maximum(value, self.log_odds_min, out=value)
-        np.minimum(value, self.log_odds_max, out=value)
+        value += np.asarray(llr, dtype=np.float32)
+        # The log-odds are finite, so the sums are finite exactly when the llr are.
+        if not np.isfinite(value).all():
+            raise ValueError('llr holds non-finite values; the map was not changed')
+        np.clip(value, self.log_odds_min, self.log_odds_max, out=value)
         self.log_odds[cells] = value
         if observe:
-            self.observed[cells] = True
+            seen = self.observed[cells]               # mark only the cells not yet marked
+            if not seen.all():
+                self.observed[cells[~seen]] = True
         if self._changed is not None:
             self._changed[np.asarray(cells) >> RUN_SHIFT if where is None else where] = True
 

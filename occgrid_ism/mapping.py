@@ -21,7 +21,7 @@ ISM_KINDS = ('sectoral', 'exact')
 #: allocated on first touch (:class:`~occgrid_ism.tiles.TiledLogOddsGrid`).
 STORAGE_KINDS = ('dense', 'tiled')
 
-#: Largest FootprintDisc built (about 48 bytes a cell, so some 100 MB): a sensor whose range
+#: Largest FootprintDisc built (about 26 bytes a cell, so some 50 MB): a sensor whose range
 #: needs more (30 m at 2 cm) gets every footprint computed from its exact pose instead.
 MAX_DISC_CELLS = 2_000_000
 
@@ -191,6 +191,7 @@ class OccupancyMapper:
         self._view_cells = 0
         self._seen = OrderedDict()
         self._discs = OrderedDict()
+        self._checked_models = {}                 # model key -> whether it uses discs
 
     @property
     def spec(self):
@@ -244,27 +245,32 @@ class OccupancyMapper:
         if not all(math.isfinite(v) for v in pose):
             raise ValueError(f'pose={pose!r} must be finite')
         self._check_reach(model, pose)
-        self._check_budget(model)
+        uses_discs = self._checked_models.get(model.key())
+        if uses_discs is None:                    # the budget depends on the model alone
+            self._check_budget(model)
+            uses_discs = self._checked_models[model.key()] = self._uses_discs(model)
         # A yaw of many turns would leave no room for the FOV's edges (yaw +- half == yaw).
         pose = (pose[0], pose[1], math.remainder(pose[2], 2.0 * math.pi))
-        if not self._uses_discs(model):
+        if not uses_discs:
             return self._place_exactly(model, pose)
         (ix, iy), offset = self._lattice_point(pose)
         disc = self._disc(offset, model)
         yaw, half = pose[2], model.fov / 2.0
         width, height = self.spec.width, self.spec.height
         stride = self.grid.stride                 # the width, or the width in whole tiles
+        x_lo, x_hi, y_lo, y_hi = disc.bounds
+        inside = 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height
+        base = iy * stride + ix if inside else 0
         if self.ism == 'sectoral':
             # Sector-rings straight from the disc: no per-cell geometry (FootprintDisc).
             idx, count, mass = disc.sector_groups(yaw, half, self.sectors, model)
-            relative = disc.flat_cells(idx, stride)
+            relative = disc.flat_cells(idx, stride, base)     # the base added in the gather
             fp = None
         else:
-            fp = disc.footprint(yaw, half, stride)[0]
-            idx, relative = None, fp.cells
-        x_lo, x_hi, y_lo, y_hi = disc.bounds
-        if 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height:
-            cells, on_grid = relative + (iy * stride + ix), None
+            fp = disc.footprint(yaw, half, stride, offsets=False)[0]
+            idx, relative = None, fp.cells + base if inside else fp.cells
+        if inside:
+            cells, on_grid = relative, None
         else:
             # Part of the FOV may be off the map: update only the cells on it.
             if idx is None:

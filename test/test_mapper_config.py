@@ -55,3 +55,9 @@ def test_unknown_parameters_are_reported():
     declare = FileParameters({'resolutoin': 0.05, 'sensors': sensors})
     declare_mapper(declare)
     assert declare.unknown() == ['resolutoin', 'sensors.a.presett']
+
+
+def test_kernels_are_numpy_by_default_and_a_bad_choice_is_named():
+    assert _config({'sensors': {'names': ['a']}}).kernels == 'numpy'
+    with pytest.raises(ParameterError, match="'kernels'"):
+        _config({'kernels': 'cuda', 'sensors': {'names': ['a']}})

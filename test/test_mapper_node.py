@@ -427,3 +427,27 @@ def test_a_multi_segment_device_on_a_pose_topic_turns_each_segment(tmp_path):
         expected = _core_log_odds(seg_pose, 3.0, model=model)
         assert_maps_match(h.mapper.mapper.grid.log_odds, expected.grid.log_odds)
         assert expected.grid.observed.sum() > 50
+
+
+def test_the_numba_kernels_give_the_numpy_map(tmp_path):
+    pytest.importorskip('numba')
+    from occgrid_ism import kernels
+    params = _pose_topic_params(tmp_path, kernels='numba')
+    try:
+        with ros_context() as (context, executor):
+            h = _Harness(context, executor, params)
+            assert kernels.enabled(), 'enabled at start-up, before the first reading'
+            pose_pub = h.pose_publisher()
+            stamp = h.peer.get_clock().now().to_msg()
+            ps = PoseStamped()
+            ps.header.stamp = stamp
+            ps.pose = pose_msg(0.31, 0.27, 1.3)
+            pose_pub.publish(ps)
+            assert spin_until(executor,
+                              lambda: h.mapper.fusion.pose_topics['front_pose'].newest())
+            h.send(_range(2.0, stamp=stamp))
+            compiled = h.mapper.mapper.grid.log_odds.copy()
+    finally:
+        kernels.disable()
+    expected = _core_log_odds((0.31, 0.27, 1.3), 2.0)
+    assert_maps_match(compiled, expected.grid.log_odds)

@@ -68,7 +68,9 @@ class IsmMapper(Node):
         self.get_logger().info(
             f'{len(self.sensors)} sensor(s), {self.spec.width}x{self.spec.height} cells at '
             f'{self.spec.resolution} m ({self._layout_text()}), ism={self.mapper.ism} '
-            f'sectors={self.mapper.sectors} prior={self.mapper.prior}, poses: '
+            f'sectors={self.mapper.sectors} prior={self.mapper.prior:.6g}, '
+            f'kernels={self.config.kernels} ({self.config.kernels_seconds:.2f} s), '
+            f'fuse_misses={self.config.fuse_misses}, poses: '
             f'{", ".join(sorted({s.pose_kind for s in self.sensors}))}')
 
     @property

@@ -8,6 +8,7 @@ The mapper's parameters: declared, validated once, and the core mapper built fro
 import math
 from types import SimpleNamespace
 
+from occgrid_ism import kernels
 from occgrid_ism.grid import GridSpec
 from occgrid_ism.mapping import ISM_KINDS, OccupancyMapper, STORAGE_KINDS
 from occgrid_ism.nodes.parameters import ParameterError, validate_topic
@@ -16,6 +17,9 @@ from occgrid_ism.nodes.sensor_setup import declare_sensors
 from occgrid_ism.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
 from occgrid_ism.tiles import TILE_SIZES
 from rclpy.parameter import Parameter
+
+#: Per-reading kernels: numpy (the default and reference) or numba (occgrid_ism.kernels).
+KERNELS = ('numpy', 'numba')
 
 __all__ = ['declare_mapper', 'build_mapper', 'FileParameters', 'EXECUTORS',
            'RUNTIME_PARAMETERS']
@@ -82,6 +86,8 @@ def declare_mapper(declare):
     c.prior_density = d('prior_density', DEFAULT_PRIOR_DENSITY,
                         'Obstacle density of the world, per square metre: the prior of a cell '
                         'of edge a is 1 - exp(-density a^2) (used when prior is 0)', 1e-3, 1e5)
+    c.kernels = d('kernels', 'numpy', f'Per-reading kernels, one of {KERNELS}: numpy (the '
+                  'reference) or numba (compiled at start-up, cached; needs numba)')
     c.fuse_misses = d('fuse_misses', False,
                       'Fuse +Inf readings (no return within range) as free space along the '
                       'whole FOV; off, they are counted (miss_not_fused) and change nothing')
@@ -143,6 +149,8 @@ def _validate(c):
                              'frame id')
     c.frame_id = c.frame_id.strip('/')
     _resolve_prior(c)
+    if c.kernels not in KERNELS:
+        raise ParameterError(f"parameter 'kernels' is {c.kernels!r}; allowed: {KERNELS}")
     if not c.map_path:
         raise ParameterError("parameter 'map_path' is empty; allowed: a path without extension")
     _validate_storage(c)
@@ -185,7 +193,20 @@ def _resolve_prior(c):
 
 
 def build_mapper(c):
-    """Return the grid spec and the OccupancyMapper of a configuration from declare_mapper."""
+    """
+    Return the grid spec and the OccupancyMapper of a configuration from declare_mapper.
+
+    With ``kernels: numba`` the compiled kernels are enabled first (compiled, or loaded from
+    numba's cache, and warmed up), so that no reading waits for them; ``c.kernels_seconds``
+    says how long that took.
+    """
+    c.kernels_seconds = 0.0
+    if c.kernels == 'numba':
+        try:
+            c.kernels_seconds = kernels.enable()
+        except ImportError as exc:
+            raise ParameterError(f"parameter 'kernels' is 'numba', but numba cannot be "
+                                 f'imported ({exc}); allowed: numpy, or install numba') from None
     spec = GridSpec(c.resolution, c.width, c.height, c.origin[0], c.origin[1], c.frame_id)
     mapper = OccupancyMapper(spec, c.ism, c.sectors, c.prior, c.clamp_min, c.clamp_max,
                              c.ring_width or None, position_quantum=c.position_quantum,
