@@ -1,7 +1,7 @@
 """
 Readings per second of OccupancyMapper.integrate on the paper's setup, beside the floor.
 
-python3 bench/bench_core.py [--seconds 1.0] [--kernels numpy,numba] [--patched]
+python3 bench/bench_core.py [--seconds 1.0] [--kernels numpy,numba]
 python3 bench/bench_core.py --profile sectoral|exact [--kernels numba] [--range 10]
 
 Paper setup: 2 cm cells, 15 degree FOV, 5 m range (about 8,200 cells per reading). The floor is
@@ -15,14 +15,12 @@ one vectorised add over the same cells (``log_odds[cells] += llr``). Columns:
 - rebuilt: every reading's footprint computed exactly for its pose (pose quanta 0).
 
 Each kernel set (``numpy``, the default, and ``numba`` where installed: occgrid_ism.kernels)
-gets its own table, the floor measured in the same run. ``--patched`` adds rows with the changes
-to grid.py and mapping.py proposed for issue 17 (monkeypatched here, see ``proposed_patches``).
+gets its own table, the floor measured in the same run.
 A 10 m line times the moving B = 3 and exact readings at 10 m range (32,700 cells), beside its
 own floor. The last lines give the footprint discs' memory and build times.
 """
 
 import argparse
-import contextlib
 import cProfile
 import math
 import pstats
@@ -30,9 +28,8 @@ import time
 
 import numpy as np
 from occgrid_ism import kernels
-from occgrid_ism import mapping
 from occgrid_ism.footprint import FootprintDisc
-from occgrid_ism.grid import GridSpec, LogOddsGrid
+from occgrid_ism.grid import GridSpec
 from occgrid_ism.mapping import OccupancyMapper
 from occgrid_ism.sensor_model import SensorModel
 
@@ -76,84 +73,6 @@ def trajectory(kind, k, rng_yaw):
     return (radius * math.cos(angle), radius * math.sin(angle), angle + math.pi / 2)
 
 
-def _fused_update(self, cells, llr, observe=True, where=None):
-    """Proposed LogOddsGrid.update: one finiteness test of the sums, one clip, marks as needed."""
-    if kernels.enabled():
-        from occgrid_ism.grid import RUN_SHIFT
-        if not kernels.fused_update(self, cells, llr, observe, self._changed, RUN_SHIFT):
-            raise ValueError('llr holds non-finite values; the map was not changed')
-        return
-    value = self.log_odds[cells]
-    value += np.asarray(llr, dtype=np.float32)
-    if not np.isfinite(value).all():          # the log-odds are finite: so were the llr
-        raise ValueError('llr holds non-finite values; the map was not changed')
-    np.clip(value, self.log_odds_min, self.log_odds_max, out=value)
-    self.log_odds[cells] = value
-    if observe:
-        seen = self.observed[cells]
-        if not seen.all():
-            self.observed[cells[~seen]] = True
-    if getattr(self, '_changed', None) is not None:
-        from occgrid_ism.grid import RUN_SHIFT
-        self._changed[np.asarray(cells) >> RUN_SHIFT if where is None else where] = True
-
-
-def _patched_place(self, model, pose):
-    """Proposed OccupancyMapper._place: checks per model once, cells in one pass (see report)."""
-    if not all(math.isfinite(v) for v in pose):
-        raise ValueError(f'pose={pose!r} must be finite')
-    self._check_reach(model, pose)
-    checked = self.__dict__.setdefault('_checked_models', {})
-    uses_discs = checked.get(model.key())
-    if uses_discs is None:
-        self._check_budget(model)
-        uses_discs = checked[model.key()] = self._uses_discs(model)
-    pose = (pose[0], pose[1], math.remainder(pose[2], 2.0 * math.pi))
-    if not uses_discs:
-        return self._place_exactly(model, pose)
-    (ix, iy), offset = self._lattice_point(pose)
-    disc = self._disc(offset, model)
-    yaw, half = pose[2], model.fov / 2.0
-    width, height = self.spec.width, self.spec.height
-    stride = self.grid.stride
-    x_lo, x_hi, y_lo, y_hi = disc.bounds
-    inside = 0 <= ix + x_lo and ix + x_hi < width and 0 <= iy + y_lo and iy + y_hi < height
-    base = iy * stride + ix if inside else 0
-    if self.ism == 'sectoral':
-        idx, count, mass = disc.sector_groups(yaw, half, self.sectors, model)
-        relative = disc.flat_cells(idx, stride, base)
-        fp = None
-    else:
-        fp = disc.footprint(yaw, half, stride, offsets=False)[0]
-        idx, relative = None, fp.cells + base if inside else fp.cells
-    if inside:
-        cells, on_grid = relative, None
-    else:
-        if idx is None:
-            idx = disc.footprint_indices(yaw, half)
-        cells, on_grid = self._on_map(disc.dx[idx] + ix, disc.dy[idx] + iy)
-    if cells.size == 0:
-        plan = None
-    elif self.ism == 'sectoral':
-        plan = mapping.IsmPlan.sector_rings(model, disc.ring_range, count, mass, self.prior)
-    else:
-        plan = self._plan(model, fp)
-    return mapping._View(cells, on_grid, plan,
-                         (lambda: fp) if fp is not None else
-                         (lambda: disc.footprint(yaw, half, stride)[0]))
-
-
-@contextlib.contextmanager
-def proposed_patches():
-    """Apply the grid.py and mapping.py changes proposed for issue 17, for the block."""
-    saved = LogOddsGrid.update, OccupancyMapper._place
-    LogOddsGrid.update, OccupancyMapper._place = _fused_update, _patched_place
-    try:
-        yield
-    finally:
-        LogOddsGrid.update, OccupancyMapper._place = saved
-
-
 def _floor(spec, model, pose, seconds, rng):
     cells = OccupancyMapper(spec).cells_in_view(model, pose)
     llr = rng.standard_normal(cells.size).astype(np.float32)
@@ -178,25 +97,18 @@ def _table(spec, model, pose, args, zs, yaw_noise, rng, label):
     # The floor is measured again before every row and the best is kept: on a shared machine a
     # single measurement of it can be off by half.
     floors, rows = [], []
-    configs = [('exact', 1, False), ('sectoral', 1, False), ('sectoral', 3, False),
-               ('sectoral', 8, False), ('sectoral', 16, False)]
-    if args.patched:
-        configs += [('exact', 1, True), ('sectoral', 3, True)]
-    for ism, sectors, patched in configs:
+    configs = [('exact', 1), ('sectoral', 1), ('sectoral', 3), ('sectoral', 8), ('sectoral', 16)]
+    for ism, sectors in configs:
         floor_rate, n = _floor(spec, model, pose, args.seconds / 2, rng)
         floors.append(floor_rate)
-        with proposed_patches() if patched else contextlib.nullcontext():
-            fixed = None
-            if not patched:
-                mapper = OccupancyMapper(spec, ism=ism, sectors=sectors)
-                fixed = rate(lambda k: mapper.integrate(model, pose, zs[k % zs.size]),
-                             args.seconds, windows=3)
-            straight, turning = (_moving_rate(spec, model, ism, sectors, kind, args.seconds,
-                                              zs, yaw_noise) for kind in ('straight', 'turning'))
-            rebuilt = None if patched else _moving_rate(
-                spec, model, ism, sectors, 'turning', args.seconds / 2, zs, yaw_noise,
-                quantum=0.0)
-        rows.append((ism, sectors, patched, fixed, straight, turning, rebuilt))
+        mapper = OccupancyMapper(spec, ism=ism, sectors=sectors)
+        fixed = rate(lambda k: mapper.integrate(model, pose, zs[k % zs.size]), args.seconds,
+                     windows=3)
+        straight, turning = (_moving_rate(spec, model, ism, sectors, kind, args.seconds, zs,
+                                          yaw_noise) for kind in ('straight', 'turning'))
+        rebuilt = _moving_rate(spec, model, ism, sectors, 'turning', args.seconds / 2, zs,
+                               yaw_noise, quantum=0.0)
+        rows.append((ism, sectors, fixed, straight, turning, rebuilt))
     floor_rate = max(floors)
     print(f'\n{label}; cells per reading: {n}; floor: best of {len(floors)} (worst '
           f'{min(floors):.0f}/s)')
@@ -204,19 +116,15 @@ def _table(spec, model, pose, args, zs, yaw_noise, rng, label):
           f'{"x floor":>8} {"turning":>8} {"x floor":>8} {"rebuilt":>8}')
     print(f'{"floor (one add)":<16} {floor_rate:>10.0f} {1.0:>8.1f}')
     by_name = {}
-    for ism, sectors, patched, fixed, straight, turning, rebuilt in rows:
-        name = ('exact' if ism == 'exact' else f'sectoral B={sectors}') + (' +p' if patched
-                                                                           else '')
+    for ism, sectors, fixed, straight, turning, rebuilt in rows:
+        name = 'exact' if ism == 'exact' else f'sectoral B={sectors}'
         by_name[name] = (straight, turning)
-        fixed_text = (f'{"":>10} {"":>8}' if fixed is None else
-                      f'{fixed:>10.0f} {floor_rate / fixed:>8.1f}')
-        rebuilt_text = '' if rebuilt is None else f' {rebuilt:>8.0f}'
-        print(f'{name:<16} {fixed_text} {straight:>9.0f} {floor_rate / straight:>8.1f} '
-              f'{turning:>8.0f} {floor_rate / turning:>8.1f}{rebuilt_text}')
-    for suffix in ('', ' +p') if args.patched else ('',):
-        exact, sectoral = by_name['exact' + suffix], by_name['sectoral B=3' + suffix]
-        print(f'moving exact / sectoral B=3{suffix}: straight {sectoral[0] / exact[0]:.2f}, '
-              f'turning {sectoral[1] / exact[1]:.2f}', flush=True)
+        print(f'{name:<16} {fixed:>10.0f} {floor_rate / fixed:>8.1f} {straight:>9.0f} '
+              f'{floor_rate / straight:>8.1f} {turning:>8.0f} {floor_rate / turning:>8.1f} '
+              f'{rebuilt:>8.0f}')
+    exact, sectoral = by_name['exact'], by_name['sectoral B=3']
+    print(f'moving exact / sectoral B=3: straight {sectoral[0] / exact[0]:.2f}, '
+          f'turning {sectoral[1] / exact[1]:.2f}', flush=True)
 
 
 def _ten_metres(args, rng, yaw_noise):
@@ -225,15 +133,10 @@ def _ten_metres(args, rng, yaw_noise):
     zs = rng.uniform(0.5, 10.0, 1024)
     floor_rate, n = max(_floor(spec, model, (0.0, -10.5, math.pi / 2), args.seconds / 2, rng)
                         for _ in range(3))
-    rows = [('sectoral', 3, False), ('exact', 1, False)]
-    if args.patched:
-        rows += [('sectoral', 3, True), ('exact', 1, True)]
     line = []
-    for ism, sectors, patched in rows:
-        with proposed_patches() if patched else contextlib.nullcontext():
-            r = _moving_rate(spec, model, ism, sectors, 'turning', args.seconds / 2, zs,
-                             yaw_noise)
-        line.append(f'{ism}{"" if ism == "exact" else f" B={sectors}"}{" +p" if patched else ""}'
+    for ism, sectors in (('sectoral', 3), ('exact', 1)):
+        r = _moving_rate(spec, model, ism, sectors, 'turning', args.seconds / 2, zs, yaw_noise)
+        line.append(f'{ism}{"" if ism == "exact" else f" B={sectors}"}'
                     f' {r:.0f}/s ({1e6 / r:.0f} us, {floor_rate / r:.1f}x)')
     print(f'10 m, turning, {n} cells, floor {floor_rate:.0f}/s: ' + '; '.join(line), flush=True)
 
@@ -271,8 +174,6 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--seconds', type=float, default=1.0)
     parser.add_argument('--kernels', default='numpy,numba' if kernels.available() else 'numpy')
-    parser.add_argument('--patched', action='store_true',
-                        help='also time the proposed grid.py / mapping.py changes')
     parser.add_argument('--profile', choices=('sectoral', 'exact'),
                         help='profile 2,000 turning readings instead (B = 3)')
     parser.add_argument('--range', type=float, default=5.0, help='sensor range for --profile')
@@ -289,8 +190,7 @@ def main():
         else:
             kernels.disable()
         if args.profile:
-            with proposed_patches() if args.patched else contextlib.nullcontext():
-                _profile(args, rng, yaw_noise)
+            _profile(args, rng, yaw_noise)
             continue
         _table(spec, model, pose, args, zs, yaw_noise, rng, f'kernels: {name}')
         _ten_metres(args, rng, yaw_noise)

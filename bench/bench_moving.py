@@ -1,22 +1,20 @@
 """
-Moving sensors, numpy against numba and the proposed grid/mapping changes, in alternating rounds.
+Moving sensors, numpy against numba kernels, in alternating rounds.
 
 python3 bench/bench_moving.py [--range 5] [--kind turning|straight] [--rounds 4]
 
 The issue-17 goals are ratios: moving sectoral B = 3 against the floor (one add over the same
 number of cells), moving exact against moving sectoral. On a shared machine a single timing can
-be off by half, so every configuration (numpy or numba kernels, grid.py / mapping.py as they are
-or with the changes proposed for issue 17, see bench_core.proposed_patches) is timed in
+be off by half, so every configuration (numpy or numba kernels, sectoral or exact) is timed in
 ``--rounds`` rounds that alternate with the others and with the floor, each for 0.4 s, and its
 best round is reported. Each mapper keeps its trajectory from round to round.
 """
 
 import argparse
-import contextlib
 import math
 import time
 
-from bench_core import proposed_patches, rate, trajectory, WARM_UP
+from bench_core import rate, trajectory, WARM_UP
 import numpy as np
 from occgrid_ism import kernels
 from occgrid_ism.grid import GridSpec
@@ -45,39 +43,37 @@ def main():
         grid[cells] += llr
 
     paths = ['numpy'] + (['numba'] if kernels.available() else [])
-    configs = [(path, patched, ism) for path in paths for patched in (False, True)
-               for ism in ('sectoral', 'exact')]
+    configs = [(path, ism) for path in paths for ism in ('sectoral', 'exact')]
     mappers, best, floor_rate = {}, {}, 0.0
     for _ in range(args.rounds):
         floor_rate = max(floor_rate, rate(floor, 0.4))
-        for path, patched, ism in configs:
+        for path, ism in configs:
             kernels.enable() if path == 'numba' else kernels.disable()
-            with proposed_patches() if patched else contextlib.nullcontext():
-                if (path, patched, ism) not in mappers:
-                    mapper = OccupancyMapper(spec, ism=ism, sectors=3)
-                    for k in range(WARM_UP):
-                        mapper.integrate(model, trajectory(args.kind, k, yaw_noise),
-                                         zs[k % zs.size])
-                    mappers[path, patched, ism] = [mapper, WARM_UP]
-                mapper, k = mappers[path, patched, ism]
-                n, start = 0, time.perf_counter()
-                while time.perf_counter() - start < 0.4:
-                    for _ in range(10):
-                        mapper.integrate(model, trajectory(args.kind, k + n, yaw_noise),
-                                         zs[(k + n) % zs.size])
-                        n += 1
-                per_s = n / (time.perf_counter() - start)
-                mappers[path, patched, ism][1] += n
-            best[path, patched, ism] = max(best.get((path, patched, ism), 0.0), per_s)
+            if (path, ism) not in mappers:
+                mapper = OccupancyMapper(spec, ism=ism, sectors=3)
+                for k in range(WARM_UP):
+                    mapper.integrate(model, trajectory(args.kind, k, yaw_noise),
+                                     zs[k % zs.size])
+                mappers[path, ism] = [mapper, WARM_UP]
+            mapper, k = mappers[path, ism]
+            n, start = 0, time.perf_counter()
+            while time.perf_counter() - start < 0.4:
+                for _ in range(10):
+                    mapper.integrate(model, trajectory(args.kind, k + n, yaw_noise),
+                                     zs[(k + n) % zs.size])
+                    n += 1
+            per_s = n / (time.perf_counter() - start)
+            mappers[path, ism][1] += n
+            best[path, ism] = max(best.get((path, ism), 0.0), per_s)
     kernels.disable()
     print(f'{r_max:g} m, {args.kind}: {cells.size} cells a reading, floor {floor_rate:.0f}/s '
           f'(best of {args.rounds} rounds each)')
-    for path, patched, ism in configs:
-        per_s = best[path, patched, ism]
-        line = (f'  {path:<5} {"proposed" if patched else "as is":<8} {ism:<8} {per_s:>7.0f}/s '
-                f'{1e6 / per_s:>6.0f} us {floor_rate / per_s:>5.1f}x floor')
+    for path, ism in configs:
+        per_s = best[path, ism]
+        line = (f'  {path:<5} {ism:<8} {per_s:>7.0f}/s {1e6 / per_s:>6.0f} us '
+                f'{floor_rate / per_s:>5.1f}x floor')
         if ism == 'exact':
-            line += f'   exact / sectoral {best[path, patched, "sectoral"] / per_s:.2f}'
+            line += f'   exact / sectoral {best[path, "sectoral"] / per_s:.2f}'
         print(line, flush=True)
 
 

@@ -23,7 +23,8 @@ import sys
 import time
 
 from occgrid_ism.map_io import save_grid
-from occgrid_ism.nodes.mapper_config import build_mapper, declare_mapper, FileParameters
+from occgrid_ism.nodes.mapper_config import (build_mapper, declare_mapper, FileParameters,
+                                             flatten_parameters)
 from occgrid_ism.nodes.parameters import ParameterError
 from occgrid_ism.nodes.pose_sources import pose_of_message, ROBOT_POSE_TYPES
 from occgrid_ism.nodes.range_fusion import RangeFusion
@@ -59,14 +60,6 @@ def _one_line(exc):
 
 
 # -- parameters -------------------------------------------------------------------------------
-
-def _flatten(values, prefix=''):
-    for key, value in values.items():
-        if isinstance(value, dict):
-            yield from _flatten(value, f'{prefix}{key}.')
-        else:
-            yield f'{prefix}{key}', value
-
 
 def _join(namespace, node):
     return f'{namespace.rstrip("/")}/{node}'
@@ -143,7 +136,7 @@ def load_parameters(files, overrides=(), node='ism_mapper', namespace='/'):
                 raise ParameterError(f'parameter file {path}: section {key!r} has no '
                                      'ros__parameters mapping')
             matched = True
-            values.update(_flatten(parameters))
+            values.update(flatten_parameters(parameters))
     if files and not matched:
         raise ParameterError(f'parameter file(s) {", ".join(files)}: no section for node {fqn} '
                              f'(sections: {", ".join(sections) or "none"}); see --node')

@@ -21,7 +21,7 @@ from rclpy.parameter import Parameter
 #: Per-reading kernels: numpy (the default and reference) or numba (occgrid_ism.kernels).
 KERNELS = ('numpy', 'numba')
 
-__all__ = ['declare_mapper', 'build_mapper', 'FileParameters', 'EXECUTORS',
+__all__ = ['declare_mapper', 'build_mapper', 'FileParameters', 'flatten_parameters', 'EXECUTORS',
            'RUNTIME_PARAMETERS']
 
 #: Executors the node can run on (see nodes/spin.py).
@@ -231,7 +231,7 @@ class FileParameters:
     """
 
     def __init__(self, values):
-        self.values = dict(_flatten(values or {}))
+        self.values = dict(flatten_parameters(values or {}))
         self.declared = set()
 
     def __call__(self, name, default, description, lo=None, hi=None):
@@ -268,9 +268,10 @@ class FileParameters:
         return sorted(set(self.values) - self.declared)
 
 
-def _flatten(values, prefix=''):
+def flatten_parameters(values, prefix=''):
+    """Yield ``(dotted name, value)`` of nested ``ros__parameters`` (``sensors.a.topic``)."""
     for key, value in values.items():
         if isinstance(value, dict):
-            yield from _flatten(value, f'{prefix}{key}.')
+            yield from flatten_parameters(value, f'{prefix}{key}.')
         else:
             yield f'{prefix}{key}', value
