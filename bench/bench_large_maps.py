@@ -43,25 +43,16 @@ import argparse
 import json
 import math
 import os
-import resource
 import signal
 import subprocess
 import sys
 import tempfile
 import time
 
+from bench_memory import peak_mb, rss_mb
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _MB = 1024.0 * 1024.0
-
-
-def _rss_mb():
-    """Resident memory of this process now, MB (Linux /proc)."""
-    with open('/proc/self/statm') as f:
-        return int(f.read().split()[1]) * os.sysconf('SC_PAGE_SIZE') / _MB
-
-
-def _peak_mb():
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # KB on Linux
 
 
 def _ring():
@@ -117,7 +108,7 @@ def _drive_child(a):
         from nav_msgs.msg import OccupancyGrid
         from rclpy.serialization import serialize_message
         serialize = serialize_message
-    imported = _rss_mb()
+    imported = rss_mb()
     scene, waypoints, speed, centre = _scene(a.scene, a.size)
     n = int(round(a.size / a.resolution))
     spec = GridSpec(a.resolution, n, n, centre[0] - a.size / 2.0, centre[1] - a.size / 2.0)
@@ -129,7 +120,7 @@ def _drive_child(a):
     grid.published_data()                       # the node makes its cache at start-up
     if serialize is not None:                   # loads the type support once, untimed
         serialize(OccupancyGrid())
-    built = _rss_mb()
+    built = rss_mb()
     robot = Robot(scene, PathFollower(waypoints, speed, 1.5, loop=True, laps=1), ring, rng=0,
                   tf_rate=2.0, ring_width=a.resolution, rays=512)
     models = {s.name: s.model for s in ring}
@@ -156,7 +147,7 @@ def _drive_child(a):
     grid.published_data()
     idle = time.process_time() - start
     idle_cells = grid.converted_cells
-    steady, peak = _rss_mb(), _peak_mb()
+    steady, peak = rss_mb(), peak_mb()
     touched = grid.count_observed()
     memory = grid.memory()
     map_bytes = memory.get('cells', 0)

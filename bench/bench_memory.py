@@ -35,13 +35,14 @@ STAGES = ('mapper', 'reading', 'publish', 'save')
 _MB = 1024.0 * 1024.0
 
 
-def _rss_mb():
+def rss_mb():
     """Resident memory of this process now, MB (Linux /proc)."""
     with open('/proc/self/statm') as f:
         return int(f.read().split()[1]) * os.sysconf('SC_PAGE_SIZE') / _MB
 
 
-def _peak_mb():
+def peak_mb():
+    """Peak resident memory of this process so far, MB."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # KB on Linux
 
 
@@ -51,7 +52,7 @@ def _child(stage, size, resolution):
     from occgrid_ism import map_io
     from occgrid_ism.mapping import OccupancyMapper
     from occgrid_ism.sensors import preset
-    imported = _rss_mb()
+    imported = rss_mb()
     n = int(round(size / resolution))
     spec = GridSpec(resolution, n, n, -size / 2.0, -size / 2.0)
     mapper = OccupancyMapper(spec)
@@ -62,7 +63,7 @@ def _child(stage, size, resolution):
         hi = min(lo + step, spec.size)
         grid.log_odds[lo:hi] = rng.uniform(grid.log_odds_min, grid.log_odds_max, hi - lo)
         grid.observed[lo:hi] = rng.random(hi - lo) < 0.8
-    steady = _rss_mb()
+    steady = rss_mb()
     tracemalloc.start()
     start = time.perf_counter()
     if stage == 'reading':
@@ -83,7 +84,7 @@ def _child(stage, size, resolution):
     traced = tracemalloc.get_traced_memory()[1] / _MB
     tracemalloc.stop()
     print(json.dumps({'stage': stage, 'cells': spec.size, 'import': imported, 'steady': steady,
-                      'peak': _peak_mb(), 'traced': traced, 'seconds': seconds}))
+                      'peak': peak_mb(), 'traced': traced, 'seconds': seconds}))
 
 
 def main():

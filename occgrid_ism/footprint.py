@@ -544,17 +544,12 @@ class FootprintDisc:
             ``theta - axis`` (plus 2 pi past the ring's end).
 
         """
-        first = math.remainder(yaw - half, 2.0 * math.pi)
-        if first == -math.pi:
-            first = math.pi
-        step = 2.0 * half / sectors
-        edge = [first + j * step for j in range(sectors)] + [first + 2.0 * half]
-        wrapped = [e > math.pi for e in edge]
+        edge, wrapped = _sector_edges(yaw, half, sectors)
         p = self._count_below([e - 2.0 * math.pi if w else e for e, w in zip(edge, wrapped)],
                               inclusive_last=True)
         if wrapped[-1]:
             p[wrapped] += self.ring_size
-        return p, wrapped[-1], first + half
+        return p, wrapped[-1], edge[0] + half
 
     def _run(self, start, size, wraps):
         """
@@ -683,19 +678,14 @@ class FootprintDisc:
 
     def _sector_groups_compiled(self, yaw, half, sectors, model):
         """:meth:`sector_groups` by the compiled kernel (:mod:`occgrid_ism.kernels`)."""
-        first = math.remainder(yaw - half, 2.0 * math.pi)
-        if first == -math.pi:
-            first = math.pi
-        step = 2.0 * half / sectors
-        edge = [first + j * step for j in range(sectors)] + [first + 2.0 * half]
-        wrapped = [e > math.pi for e in edge]
+        edge, wrapped = _sector_edges(yaw, half, sectors)
         x = [e - 2.0 * math.pi if w else e for e, w in zip(edge, wrapped)]
         x[-1] = math.nextafter(x[-1], math.inf)
         idx, count, mass, start = kernels.kernels().sector_table(
             np.array([v + math.pi for v in x]), np.array(x), np.array(wrapped), self._scale,
             self._lut_offset, self._lut, self.pad_start, self.ring_size, self._theta,
             self.max_per_bin, self._corner, self.dx, self.dy, self._corner_x, self._corner_y,
-            self._resolution, self.offset[0], self.offset[1], first + half, half,
+            self._resolution, self.offset[0], self.offset[1], edge[0] + half, half,
             1.0 if model is None else 1.0 / model.sigma_star, self._least_extent)
         return idx, count.T, mass.T, start
 
@@ -730,3 +720,18 @@ class FootprintDisc:
         if not offsets:
             return fp, None, None
         return fp, self.dx[idx], self.dy[idx]
+
+
+def _sector_edges(yaw, half, sectors):
+    """
+    Bearings of the ``sectors + 1`` sector edges of a FOV (eq 30), from its clockwise edge.
+
+    The first edge is wrapped into ``(-pi, pi]``; later ones may pass ``pi`` (``wrapped``), where
+    a disc's ring tables continue past their end.
+    """
+    first = math.remainder(yaw - half, 2.0 * math.pi)
+    if first == -math.pi:
+        first = math.pi
+    step = 2.0 * half / sectors
+    edge = [first + j * step for j in range(sectors)] + [first + 2.0 * half]
+    return edge, [e > math.pi for e in edge]
