@@ -46,7 +46,8 @@ def render_map(path, probability, observed, spec, scene=None, poses=(), fov=None
         ax.plot(xy[:, 0], xy[:, 1], color='tab:blue', lw=1.0, label='robot path')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
-    ax.set_title('Fused occupancy (black = occupied, white = free); red: true targets')
+    ax.set_title('Fused occupancy (black = occupied, white = free)'
+                 + ('; red: true targets' if scene is not None else ''))
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
     buffer = io.BytesIO()

@@ -127,15 +127,17 @@ def declare_mapper(declare):
     return c
 
 
+def _one_of(name, value, allowed):
+    if value not in allowed:
+        raise ParameterError(f'parameter {name!r} is {value!r}; allowed: {tuple(allowed)}')
+
+
 def _validate(c):
-    if c.ism not in ISM_KINDS:
-        raise ParameterError(f"parameter 'ism' is {c.ism!r}; allowed: {ISM_KINDS}")
-    if c.executor_kind not in EXECUTORS:
-        raise ParameterError(f"parameter 'executor' is {c.executor_kind!r}; allowed: "
-                             f'{EXECUTORS}')
-    if c.robot_pose_type not in ('auto', *ROBOT_POSE_TYPES):
-        raise ParameterError(f"parameter 'robot_pose_type' is {c.robot_pose_type!r}; "
-                             f'allowed: auto or one of {sorted(ROBOT_POSE_TYPES)}')
+    _one_of('ism', c.ism, ISM_KINDS)
+    _one_of('executor', c.executor_kind, EXECUTORS)
+    _one_of('robot_pose_type', c.robot_pose_type, ('auto', *sorted(ROBOT_POSE_TYPES)))
+    _one_of('kernels', c.kernels, KERNELS)
+    _one_of('storage', c.storage, STORAGE_KINDS)
     if not (c.position_quantum == 0.0 or c.position_quantum >= 0.25):
         raise ParameterError(f"parameter 'position_quantum' is {c.position_quantum!r}; "
                              'allowed: 0 (exact poses) or [0.25, 1] cells')
@@ -149,16 +151,12 @@ def _validate(c):
                              'frame id')
     c.frame_id = c.frame_id.strip('/')
     _resolve_prior(c)
-    if c.kernels not in KERNELS:
-        raise ParameterError(f"parameter 'kernels' is {c.kernels!r}; allowed: {KERNELS}")
     if not c.map_path:
         raise ParameterError("parameter 'map_path' is empty; allowed: a path without extension")
     _validate_storage(c)
 
 
 def _validate_storage(c):
-    if c.storage not in STORAGE_KINDS:
-        raise ParameterError(f"parameter 'storage' is {c.storage!r}; allowed: {STORAGE_KINDS}")
     if c.tile_size not in TILE_SIZES:
         raise ParameterError(f"parameter 'tile_size' is {c.tile_size!r}; allowed: a power of "
                              f'two, one of {TILE_SIZES}')

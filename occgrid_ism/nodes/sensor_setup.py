@@ -4,21 +4,14 @@ import math
 import re
 
 from occgrid_ism.nodes.parameters import ParameterError, validate_topic
+from occgrid_ism.robot import compose
 from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
 
-__all__ = ['Sensor', 'declare_sensors', 'compose', 'POSE_KINDS']
+__all__ = ['Sensor', 'declare_sensors', 'POSE_KINDS']
 
 #: How a sensor gets its pose: a fixed ``pose``, its own ``pose_topic``, a ``mount`` on the
 #: robot whose pose comes on ``robot_pose_topic``, or its frame in TF (the default).
 POSE_KINDS = ('static', 'topic', 'mount', 'tf')
-
-
-def compose(base, offset):
-    """Pose ``offset`` (x, y, yaw) expressed in ``base``'s frame, composed into base's parent."""
-    bx, by, byaw = base
-    ox, oy, oyaw = offset
-    c, s = math.cos(byaw), math.sin(byaw)
-    return bx + c * ox - s * oy, by + s * ox + c * oy, byaw + oyaw
 
 
 class Sensor:
