@@ -28,10 +28,10 @@ setup(
             'ism_mapper = occgrid_ism.nodes.ism_mapper:main',
             'scan_simulator = occgrid_ism.nodes.scan_simulator:main',
             'robot_simulator = occgrid_ism.nodes.robot_simulator:main',
-            'evaluate_map = occgrid_ism.evaluation:main',
+            'evaluate_map = occgrid_ism.tools.evaluate_map:main',
             'bringup_monitor = occgrid_ism.nodes.bringup_monitor:main',
-            'map_from_bag = occgrid_ism.nodes.map_from_bag:main',
-            'record_bag = occgrid_ism.nodes.bag_recorder:main',
+            'map_from_bag = occgrid_ism.tools.map_from_bag:main',
+            'record_bag = occgrid_ism.tools.record_bag:main',
         ],
     },
 )

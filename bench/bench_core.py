@@ -28,10 +28,10 @@ import time
 
 import numpy as np
 from occgrid_ism import kernels
-from occgrid_ism.footprint import FootprintDisc
-from occgrid_ism.grid import GridSpec
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.ism.disc import FootprintDisc
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.model.sensor_model import SensorModel
 
 RATE_HZ = 100.0
 SPEED = 0.5

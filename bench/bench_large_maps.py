@@ -58,7 +58,7 @@ _MB = 1024.0 * 1024.0
 def _ring():
     """Return the robot's sensors, as config/robot_simulator.yaml describes them."""
     import yaml
-    from occgrid_ism.robot import ring_from_description
+    from occgrid_ism.sim.robot import ring_from_description
     with open(os.path.join(ROOT, 'config', 'robot_simulator.yaml')) as f:
         sensors = yaml.safe_load(f)['/**/robot_simulator']['ros__parameters']['sensors']
     return ring_from_description([dict(sensors[name], name=name) for name in sensors['names']])
@@ -66,7 +66,7 @@ def _ring():
 
 def _scene(kind, size):
     """Return the scene, the loop's waypoints, its speed and the centre of the map."""
-    from occgrid_ism.scene import load_scene, scene_file, Scene
+    from occgrid_ism.sim.scene import load_scene, Scene, scene_file
     if kind == 'corridor_loop':
         scene = load_scene(scene_file('corridor_loop.yaml'))
         path = scene.robot
@@ -100,9 +100,9 @@ def _disc_bytes(mapper):
 
 def _drive_child(a):
     import numpy as np
-    from occgrid_ism.grid import GridSpec
+    from occgrid_ism.grid.cells import GridSpec
     from occgrid_ism.mapping import OccupancyMapper
-    from occgrid_ism.robot import BasePose, PathFollower, Robot
+    from occgrid_ism.sim.robot import BasePose, PathFollower, Robot
     serialize = None
     if a.message:
         from nav_msgs.msg import OccupancyGrid
@@ -216,9 +216,9 @@ def _tiles(a):
 
 def _shift_child(a):
     import numpy as np
-    from occgrid_ism.grid import GridSpec
+    from occgrid_ism.grid.cells import GridSpec
     from occgrid_ism.mapping import OccupancyMapper
-    from occgrid_ism.robot import BasePose, PathFollower, Robot
+    from occgrid_ism.sim.robot import BasePose, PathFollower, Robot
     window, res = a.window, a.resolutions_one
     n = int(round(window / res))
     scene, waypoints, speed, _ = _scene('corridor_loop', 0)
@@ -310,7 +310,7 @@ def _node_once(a, resolution, store):
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import OccupancyGrid
-    from occgrid_ism.nodes.qos import MAP_QOS
+    from occgrid_ism.ros.qos import MAP_QOS
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Range
     from std_msgs.msg import UInt64

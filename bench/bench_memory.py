@@ -48,10 +48,10 @@ def peak_mb():
 
 def _child(stage, size, resolution):
     import numpy as np
-    from occgrid_ism.grid import GridSpec
-    from occgrid_ism import map_io
+    from occgrid_ism.grid.cells import GridSpec
+    from occgrid_ism.grid import map_files as map_io
     from occgrid_ism.mapping import OccupancyMapper
-    from occgrid_ism.sensors import preset
+    from occgrid_ism.model.presets import preset
     imported = rss_mb()
     n = int(round(size / resolution))
     spec = GridSpec(resolution, n, n, -size / 2.0, -size / 2.0)

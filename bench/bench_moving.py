@@ -17,9 +17,9 @@ import time
 from bench_core import rate, trajectory, WARM_UP
 import numpy as np
 from occgrid_ism import kernels
-from occgrid_ism.grid import GridSpec
+from occgrid_ism.grid.cells import GridSpec
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.model.sensor_model import SensorModel
 
 
 def main():

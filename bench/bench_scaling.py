@@ -14,9 +14,9 @@ import math
 from bench_core import rate
 import numpy as np
 from occgrid_ism import kernels
-from occgrid_ism.grid import GridSpec
+from occgrid_ism.grid.cells import GridSpec
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.model.sensor_model import SensorModel
 
 SETUPS = ((0.04, 5.0), (0.03, 5.0), (0.02, 5.0), (0.02, 7.0), (0.015, 8.0), (0.01, 8.0),
           (0.01, 10.0))

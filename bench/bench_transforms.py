@@ -1,5 +1,5 @@
 """
-Lookups per second of occgrid_ism.transforms.TransformBuffer on a robot's TF tree.
+Lookups per second of occgrid_ism.geometry.transforms.TransformBuffer on a robot's TF tree.
 
 python3 bench/bench_transforms.py [--seconds 1.0]
 
@@ -19,7 +19,7 @@ import argparse
 import math
 import time
 
-from occgrid_ism.transforms import TransformBuffer, TransformError
+from occgrid_ism.geometry.transforms import TransformBuffer, TransformError
 
 NS = 1_000_000_000
 

@@ -12,7 +12,7 @@ python3 bench/evaluate.py --robot [--seeds 3] [--scenes apartment corridor_loop]
                           [--methods exact B1 B3 B8 nav2] [--densities RHO ...]
                           [--detection model always] [--fusion fuse drop density:R ...]
 
-Each seed's readings are simulated once (occgrid_ism.robot, ``rays`` of the ring's config) and
+Each seed's readings are simulated once (occgrid_ism.sim.robot, ``rays`` of the ring's config) and
 fused by every method, density and fusion variant (bench/miss_fusion.py).
 """
 
@@ -24,15 +24,15 @@ import time
 
 from miss_fusion import fusion, parse_variant
 import numpy as np
-from occgrid_ism.evaluation import (map_quality, Nav2RangeBaseline, navigation_metrics,
-                                    near_cells, robot_map_summary, target_errors)
-from occgrid_ism.grid import GridSpec, KNOWN_LOG_ODDS
+from occgrid_ism.evaluation.metrics import (map_quality, Nav2RangeBaseline, navigation_metrics,
+                                            near_cells, robot_map_summary, target_errors)
+from occgrid_ism.grid.cells import GridSpec, KNOWN_LOG_ODDS
 from occgrid_ism.mapping import DEFAULT_PRIOR, OccupancyMapper
-from occgrid_ism.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
-from occgrid_ism.robot import BasePose, PathFollower, ring_from_description, Robot
-from occgrid_ism.scene import load_scene, Scene, scene_file
-from occgrid_ism.sensors import preset
-from occgrid_ism.simulator import sample_reading
+from occgrid_ism.model.presets import preset
+from occgrid_ism.model.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
+from occgrid_ism.sim.robot import BasePose, PathFollower, ring_from_description, Robot
+from occgrid_ism.sim.scene import load_scene, Scene, scene_file
+from occgrid_ism.sim.simulator import sample_reading
 from realdata import saved_thresholds
 import yaml
 
@@ -337,7 +337,7 @@ def parse_args(argv=None):
                         help='robot: scenes of config/scenes/ with a robot section')
     parser.add_argument('--densities', type=float, nargs='+', default=None,
                         help='robot: ISM priors as densities per square metre (default '
-                        "occgrid_ism.prior's)")
+                        "occgrid_ism.model.prior's)")
     parser.add_argument('--detection', nargs='+', default=['model'],
                         choices=('model', 'always'),
                         help="robot: misses drawn from the SM's PD (as simulated), or every "

@@ -9,8 +9,8 @@ measure what a change to the fusion would do without editing the package:
 - ``drop``: a miss is not fused (nav2 RangeSensorLayer's default, ``clear_on_max_reading:
   false``).
 - ``density:R``: a miss is fused with the ISM prior of density ``R`` per square metre
-  (``occgrid_ism.prior``), a detection with the mapper's own prior. The larger ``R``, the more
-  the ISM explains a miss by a nearer target that was missed, and the less free space it
+  (``occgrid_ism.model.prior``), a detection with the mapper's own prior. The larger ``R``, the
+  more the ISM explains a miss by a nearer target that was missed, and the less free space it
   clears far away. Both go into the same grid.
 - ``spacing:D``: a miss is fused only if no miss of the same sensor model was fused before
   from the same bin of ``D`` metres by ``D`` metres and half a FOV of heading (readings from
@@ -25,9 +25,9 @@ import math
 import weakref
 
 import numpy as np
-from occgrid_ism import ism as ism_module
+from occgrid_ism.ism import plan as ism_module
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.prior import prior_for_resolution
+from occgrid_ism.model.prior import prior_for_resolution
 
 __all__ = ['VARIANTS', 'fusion', 'parse_variant']
 

@@ -25,8 +25,8 @@ import sys
 
 from miss_fusion import fusion, parse_variant
 import numpy as np
-from occgrid_ism.scene import load_scene, scene_file
-from occgrid_ism.virtual_sensors import VirtualRing
+from occgrid_ism.datasets.virtual_sensors import VirtualRing
+from occgrid_ism.sim.scene import load_scene, scene_file
 import realdata
 
 

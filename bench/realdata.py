@@ -2,11 +2,11 @@
 Map quality on real indoor laser logs turned into rings of virtual nearest-target sensors.
 
 Each CARMEN log's scans become the readings of a ring of nearest-target sensors on the laser
-(occgrid_ism.virtual_sensors); the ground truth is the occupancy the full laser gives, counted
-over the whole log (occgrid_ism.laser_truth). A simulated apartment, logged by a simulated
-laser with pose and range noise, goes through the same pipeline and is also scored against the
-scene's exact raster. Every method fuses the same readings; the metrics are scored on the cells
-the truth knows and some reading saw (in its FOV, no farther than the reading).
+(occgrid_ism.datasets.virtual_sensors); the ground truth is the occupancy the full laser gives,
+counted over the whole log (occgrid_ism.datasets.laser_truth). A simulated apartment, logged by a
+simulated laser with pose and range noise, goes through the same pipeline and is also scored
+against the scene's exact raster. Every method fuses the same readings; the metrics are scored on
+the cells the truth knows and some reading saw (in its FOV, no farther than the reading).
 
 python3 bench/realdata.py [--table methods|prior] [--resolutions 0.05 0.02] [--fovs 15 25]
                           [--methods exact B1 B3 nav2] [--priors P ...] [--stride 1] [--sim]
@@ -21,16 +21,16 @@ import tempfile
 import time
 
 import numpy as np
-from occgrid_ism.carmen import beam_angles, LaserScan, read_carmen
-from occgrid_ism.evaluation import map_quality, Nav2RangeBaseline, navigation_metrics
-from occgrid_ism.grid import GridSpec, KNOWN_LOG_ODDS
-from occgrid_ism.laser_truth import LaserCounts
-from occgrid_ism.map_io import load_map, save_map
+from occgrid_ism.datasets.carmen import beam_angles, LaserScan, read_carmen
+from occgrid_ism.datasets.laser_truth import LaserCounts
+from occgrid_ism.datasets.virtual_sensors import VirtualRing
+from occgrid_ism.evaluation.metrics import map_quality, Nav2RangeBaseline, navigation_metrics
+from occgrid_ism.grid.cells import GridSpec, KNOWN_LOG_ODDS
+from occgrid_ism.grid.map_files import load_map, save_map
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.prior import density_from_prior, prior_for_resolution
-from occgrid_ism.scene import Scene
-from occgrid_ism.sensors import preset
-from occgrid_ism.virtual_sensors import VirtualRing
+from occgrid_ism.model.presets import preset
+from occgrid_ism.model.prior import density_from_prior, prior_for_resolution
+from occgrid_ism.sim.scene import Scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -242,7 +242,7 @@ def score(case, probability, known, seen, thresholds):
 
 def truth_check(resolution, truth_range, seed, pose_sigma):
     """Print how the laser truth of the simulated apartment agrees with its exact raster."""
-    from occgrid_ism.evaluation import near_cells
+    from occgrid_ism.evaluation.metrics import near_cells
     exact = sim_case(resolution, truth_range, seed, pose_sigma)
     laser = sim_case(resolution, truth_range, seed, pose_sigma, scene_truth=False)
     true_occ = exact.truth_occupied
@@ -344,7 +344,7 @@ def parse_args(argv):
                         'each resolution)')
     parser.add_argument('--densities', type=float, nargs='+', default=None,
                         help='ISM priors as densities per square metre, converted to each '
-                        'resolution (occgrid_ism.prior)')
+                        'resolution (occgrid_ism.model.prior)')
     parser.add_argument('--stride', type=int, default=1, help='use every n-th scan')
     parser.add_argument('--truth-range', type=float, default=10.0)
     parser.add_argument('--seed', type=int, default=0)

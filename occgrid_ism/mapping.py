@@ -3,13 +3,17 @@
 from collections import OrderedDict
 import math
 
-from occgrid_ism.footprint import Footprint, FootprintDisc
-from occgrid_ism.grid import GridSpec, LogOddsGrid
-from occgrid_ism.ism import IsmPlan, prepare_ism
-from occgrid_ism.tiles import TiledLogOddsGrid
+from occgrid_ism import kernels
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.grid.dense import LogOddsGrid
+from occgrid_ism.grid.tiles import TiledLogOddsGrid
+from occgrid_ism.ism.disc import FootprintDisc
+from occgrid_ism.ism.footprint import Footprint
+from occgrid_ism.ism.plan import IsmPlan, prepare_ism
+from occgrid_ism.model.sensor_model import SensorModel
 
-__all__ = ['OccupancyMapper', 'ReadingDropped', 'DEFAULT_PRIOR', 'ISM_KINDS', 'STORAGE_KINDS',
-           'MAX_CELLS_PER_READING']
+__all__ = ['OccupancyMapper', 'ReadingDropped', 'enable_kernels', 'DEFAULT_PRIOR', 'ISM_KINDS',
+           'STORAGE_KINDS', 'MAX_CELLS_PER_READING']
 
 #: ISM prior ``P(o(c))`` of a cell before looking, chosen by measurement against ground truth
 #: (EVALUATION.md): a realistic obstacle density at centimetre cells, not "unknown".
@@ -17,8 +21,8 @@ DEFAULT_PRIOR = 0.001
 
 ISM_KINDS = ('sectoral', 'exact')
 
-#: How the grid is stored: one dense array (:class:`~occgrid_ism.grid.LogOddsGrid`), or tiles
-#: allocated on first touch (:class:`~occgrid_ism.tiles.TiledLogOddsGrid`).
+#: How the grid is stored: one dense array (:class:`~occgrid_ism.grid.dense.LogOddsGrid`), or tiles
+#: allocated on first touch (:class:`~occgrid_ism.grid.tiles.TiledLogOddsGrid`).
 STORAGE_KINDS = ('dense', 'tiled')
 
 #: Largest FootprintDisc built (about 26 bytes a cell, so some 50 MB): a sensor whose range
@@ -117,7 +121,7 @@ class OccupancyMapper:
         :class:`ReadingDropped` ``'too_large'`` instead of taking seconds and gigabytes.
     storage : {'dense', 'tiled'}
         One array of every cell, or tiles allocated on first touch (memory that follows the
-        explored area; see :mod:`occgrid_ism.tiles`). Both give the same log-odds.
+        explored area; see :mod:`occgrid_ism.grid.tiles`). Both give the same log-odds.
     tile_size : int
         Side of a tile, cells (a power of two in [8, 1024]), for ``storage='tiled'``.
     grow : bool
@@ -134,8 +138,8 @@ class OccupancyMapper:
 
     Examples
     --------
-    >>> from occgrid_ism.grid import GridSpec
-    >>> from occgrid_ism.sensor_model import SensorModel
+    >>> from occgrid_ism.grid.cells import GridSpec
+    >>> from occgrid_ism.model.sensor_model import SensorModel
     >>> mapper = OccupancyMapper(GridSpec(0.05, 100, 100))
     >>> model = SensorModel(0.26, 0.95, 0.02, 0.01, 4.0, 0.05, 0.05, 4.0)
     >>> mapper.integrate(model, (0.1, 2.5, 0.0), 2.0) > 0
@@ -516,3 +520,26 @@ def _remember(cache, key, value, size):
     cache[key] = value
     if len(cache) > size:
         cache.popitem(last=False)
+
+
+def enable_kernels():
+    """
+    Enable the compiled kernels and run a reading through each of them; return the seconds.
+
+    Every path a reading of a moving sensor can take is integrated once on small maps: the
+    sectoral and the exact ISM, a detection and a miss, on a dense and on a tiled grid, so that
+    every kernel is compiled (or loaded from numba's cache) before the first real reading.
+    Raises ImportError without numba.
+    """
+    import time
+    start = time.perf_counter()
+    kernels.enable()
+    model = SensorModel(0.5, 0.9, 0.02, 0.01, 1.2, 0.05, 0.05, 1.0)
+    for ism in ISM_KINDS:
+        for storage in STORAGE_KINDS:
+            mapper = OccupancyMapper(GridSpec(0.05, 64, 64, -1.6, -1.6), ism=ism, prior=0.01,
+                                     storage=storage, tile_size=16)
+            for yaw in (0.3, math.pi - 0.1):
+                mapper.integrate(model, (0.01, 0.02, yaw), 0.6)
+                mapper.integrate(model, (0.01, 0.02, yaw), math.inf)
+    return time.perf_counter() - start

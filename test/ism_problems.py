@@ -3,8 +3,8 @@
 import math
 
 import numpy as np
-from occgrid_ism.footprint import Footprint
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.ism.footprint import Footprint
+from occgrid_ism.model.sensor_model import SensorModel
 from scipy.special import expit, logit
 
 

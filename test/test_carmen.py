@@ -5,7 +5,8 @@ import math
 import os
 
 import numpy as np
-from occgrid_ism.carmen import CarmenError, format_flaser, LaserScan, parse_flaser, read_carmen
+from occgrid_ism.datasets.carmen import (CarmenError, format_flaser, LaserScan, parse_flaser,
+                                         read_carmen)
 import pytest
 
 DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'data')

@@ -5,8 +5,8 @@ import math
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose
 import numpy as np
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.nodes.conversions import occupancy_grid_msg, planar_pose, pose_msg, pose_xyyaw
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.ros.conversions import occupancy_grid_msg, planar_pose, pose_msg, pose_xyyaw
 import pytest
 
 

@@ -3,12 +3,12 @@
 import math
 
 import numpy as np
-from occgrid_ism.evaluation import map_quality, Nav2RangeBaseline, navigation_metrics
-from occgrid_ism.evaluation import near_cells, robot_map_summary, roc_auc, target_errors
-from occgrid_ism.footprint import Footprint
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.scene import Scene
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.evaluation.metrics import map_quality, Nav2RangeBaseline, navigation_metrics
+from occgrid_ism.evaluation.metrics import near_cells, robot_map_summary, roc_auc, target_errors
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.ism.footprint import Footprint
+from occgrid_ism.model.sensor_model import SensorModel
+from occgrid_ism.sim.scene import Scene
 import pytest
 
 

@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 from occgrid_ism import mapping
-from occgrid_ism.footprint import Footprint
-from occgrid_ism.grid import GridSpec, logit
-from occgrid_ism.ism import sectoral_ism
+from occgrid_ism.grid.cells import GridSpec, logit
+from occgrid_ism.ism.footprint import Footprint
+from occgrid_ism.ism.plan import sectoral_ism
 from occgrid_ism.mapping import OccupancyMapper, ReadingDropped
-from occgrid_ism.sensor_model import SensorModel
-from occgrid_ism.sensors import preset
+from occgrid_ism.model.presets import preset
+from occgrid_ism.model.sensor_model import SensorModel
 import pytest
 
 SPEC = GridSpec(0.02, 200, 150, -2.0, -1.0)              # 4 m x 3 m: x in [-2, 2], y in [-1, 2]

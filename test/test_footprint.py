@@ -3,10 +3,11 @@
 import math
 
 import numpy as np
-from occgrid_ism.footprint import Footprint, FootprintDisc
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.ism import ism_groups
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.ism.disc import FootprintDisc
+from occgrid_ism.ism.footprint import Footprint
+from occgrid_ism.ism.plan import ism_groups
+from occgrid_ism.model.sensor_model import SensorModel
 import pytest
 
 SPEC = GridSpec(0.02, 300, 400, -3.0, -1.0)

@@ -3,11 +3,12 @@
 import math
 
 import numpy as np
-from occgrid_ism.footprint import Footprint
-from occgrid_ism.grid import GridSpec, logit, LogOddsGrid
-from occgrid_ism.ism import sectoral_ism
+from occgrid_ism.grid.cells import GridSpec, logit
+from occgrid_ism.grid.dense import LogOddsGrid
+from occgrid_ism.ism.footprint import Footprint
+from occgrid_ism.ism.plan import sectoral_ism
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.model.sensor_model import SensorModel
 import pytest
 
 
@@ -238,7 +239,7 @@ def _reference_occupancy(log_odds, observed):
 
 @pytest.mark.parametrize('chunk', [1, 7, 1000, 1 << 18])
 def test_chunked_conversions_equal_the_whole_map_computation(monkeypatch, chunk):
-    from occgrid_ism import grid as grid_module
+    from occgrid_ism.grid import dense as grid_module
     monkeypatch.setattr(grid_module, 'CHUNK_CELLS', chunk)
     spec = GridSpec(0.05, 53, 37)
     grid = LogOddsGrid(spec)
@@ -281,7 +282,7 @@ def test_rounding_edges_in_the_test_are_edges():
 @pytest.mark.parametrize('chunk', [7, 1 << 18])
 def test_published_data_is_the_conversion_to_the_bit_and_converts_changed_runs(monkeypatch,
                                                                                chunk):
-    from occgrid_ism import grid as grid_module
+    from occgrid_ism.grid import dense as grid_module
     monkeypatch.setattr(grid_module, 'CHUNK_CELLS', chunk)
     spec = GridSpec(0.05, 53, 37)
     grid = LogOddsGrid(spec)

@@ -4,10 +4,10 @@ import math
 
 from ism_problems import posterior, random_problem
 import numpy as np
-from occgrid_ism.footprint import Footprint
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.ism import brute_force_ism, exact_ism, sectoral_ism
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.ism.footprint import Footprint
+from occgrid_ism.ism.plan import brute_force_ism, exact_ism, sectoral_ism
+from occgrid_ism.model.sensor_model import SensorModel
 import pytest
 
 

@@ -4,11 +4,11 @@ import math
 
 import numpy as np
 from occgrid_ism import kernels
-from occgrid_ism.footprint import FootprintDisc
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.ism import IsmPlan, prepare_ism
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.ism.disc import FootprintDisc
+from occgrid_ism.ism.plan import IsmPlan, prepare_ism
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.model.sensor_model import SensorModel
 import pytest
 
 
@@ -124,7 +124,7 @@ def test_cells_with_their_base_and_footprints_without_offsets():
 
 @pytest.mark.parametrize('observe', [True, False])
 def test_fused_update_fuses_what_the_grid_update_fuses(numba_kernels, observe):
-    from occgrid_ism.grid import LogOddsGrid
+    from occgrid_ism.grid.dense import LogOddsGrid
     rng = np.random.default_rng(5)
     spec = GridSpec(0.05, 60, 50)
     reference, fused = LogOddsGrid(spec), LogOddsGrid(spec)
@@ -143,7 +143,7 @@ def test_fused_update_fuses_what_the_grid_update_fuses(numba_kernels, observe):
 
 
 def test_fused_update_marks_the_runs_a_publish_cache_needs(numba_kernels):
-    from occgrid_ism.grid import LogOddsGrid, RUN_SHIFT
+    from occgrid_ism.grid.dense import LogOddsGrid, RUN_SHIFT
     spec = GridSpec(0.05, 64, 40)
     grid = LogOddsGrid(spec)
     changed = np.zeros((spec.size >> RUN_SHIFT) + 1, bool)

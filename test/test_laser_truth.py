@@ -3,11 +3,11 @@
 import math
 
 import numpy as np
-from occgrid_ism.carmen import beam_angles, format_flaser, LaserScan, read_carmen
-from occgrid_ism.evaluation import near_cells
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.laser_truth import LaserCounts, segment_cells, truth_from_counts
-from occgrid_ism.scene import Scene
+from occgrid_ism.datasets.carmen import beam_angles, format_flaser, LaserScan, read_carmen
+from occgrid_ism.datasets.laser_truth import LaserCounts, segment_cells, truth_from_counts
+from occgrid_ism.evaluation.metrics import near_cells
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.sim.scene import Scene
 import pytest
 
 

@@ -15,11 +15,11 @@ import sys
 import uuid
 
 import numpy as np
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.map_io import load_map, save_map
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.grid.map_files import load_map, save_map
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.nodes import map_from_bag
-from occgrid_ism.sensors import preset
+from occgrid_ism.model.presets import preset
+from occgrid_ism.tools import map_from_bag
 import pytest
 from ros_helpers import assert_maps_match
 import yaml
@@ -310,7 +310,7 @@ def test_ros_args_section_is_folded_in_and_the_exit_code_is_real(tmp_path):
     params = _params_file(tmp_path / 'p.yaml', {'topic': 'range', 'pose': [0.0, 0.0, 0.0]},
                           key='/**/ism_mapper')
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.environ.get('PYTHONPATH', '')]))
-    command = [sys.executable, '-m', 'occgrid_ism.nodes.map_from_bag', bag, '--out',
+    command = [sys.executable, '-m', 'occgrid_ism.tools.map_from_bag', bag, '--out',
                str(tmp_path / 'm'), '--ros-args', '--params-file', params]
     done = subprocess.run(command, capture_output=True, text=True, timeout=60, env=env)
     assert done.returncode == 2 and 'topic /range is not in the bag' in done.stderr, done.stderr
@@ -322,7 +322,7 @@ def test_ros_args_section_is_folded_in_and_the_exit_code_is_real(tmp_path):
 
 
 def test_recorder_refuses_an_existing_output_and_unknown_types(tmp_path, capsys):
-    from occgrid_ism.nodes.bag_recorder import parse_args
+    from occgrid_ism.tools.record_bag import parse_args
     (tmp_path / 'old').mkdir()
     for argv, needle in [(['-o', str(tmp_path / 'old'), 'range'], 'exists'),
                          (['-o', str(tmp_path / 'new'), 'range:my_msgs/Thing'],
@@ -344,8 +344,8 @@ def test_recorder_records_latched_and_best_effort_topics_in_order(tmp_path):
 
     import rclpy
     from geometry_msgs.msg import TransformStamped
-    from occgrid_ism.nodes.bag_recorder import BagRecorder
-    from occgrid_ism.nodes.qos import TF_STATIC_QOS
+    from occgrid_ism.tools.record_bag import BagRecorder
+    from occgrid_ism.ros.qos import TF_STATIC_QOS
     from rclpy.qos import qos_profile_sensor_data
     from ros_helpers import ros_context, spin_until
     from rosbags.highlevel import AnyReader
@@ -393,7 +393,7 @@ def test_recorder_records_latched_and_best_effort_topics_in_order(tmp_path):
 # -- online against offline -------------------------------------------------------------------
 
 def _module(name, *args, env):
-    return subprocess.Popen([sys.executable, '-m', f'occgrid_ism.nodes.{name}', *args],
+    return subprocess.Popen([sys.executable, '-m', f'occgrid_ism.{name}', *args],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=env)
 
@@ -434,7 +434,7 @@ def test_offline_map_of_a_recorded_run_equals_the_live_map(tmp_path):
     arrived first, live as offline.
     """
     from nav_msgs.msg import OccupancyGrid
-    from occgrid_ism.nodes.qos import MAP_QOS
+    from occgrid_ism.ros.qos import MAP_QOS
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from ros_helpers import ros_context, spin_until
@@ -452,9 +452,10 @@ def test_offline_map_of_a_recorded_run_equals_the_live_map(tmp_path):
     mapper_file.write_text(yaml.safe_dump(sections))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.environ.get('PYTHONPATH', '')]))
     ns = ['-r', f'__ns:={namespace}']
-    recorder = _module('bag_recorder', '-o', str(tmp_path / 'run'), 'range:sensor_msgs/msg/Range',
-                       'sensor_pose:geometry_msgs/msg/PoseStamped', '--ros-args', *ns, env=env)
-    mapper = _module('ism_mapper', '--ros-args', *ns, '--params-file', str(mapper_file),
+    recorder = _module('tools.record_bag', '-o', str(tmp_path / 'run'),
+                       'range:sensor_msgs/msg/Range', 'sensor_pose:geometry_msgs/msg/PoseStamped',
+                       '--ros-args', *ns, env=env)
+    mapper = _module('nodes.ism_mapper', '--ros-args', *ns, '--params-file', str(mapper_file),
                      env=env)
     try:
         with ros_context() as (context, executor):

@@ -4,8 +4,9 @@ import errno
 import os
 
 import numpy as np
-from occgrid_ism import map_io
-from occgrid_ism.grid import GridSpec, logit, LogOddsGrid
+from occgrid_ism.grid import map_files as map_io
+from occgrid_ism.grid.cells import GridSpec, logit
+from occgrid_ism.grid.dense import LogOddsGrid
 import pytest
 import yaml
 

@@ -6,14 +6,15 @@ import os
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from nav_msgs.msg import OccupancyGrid
 import numpy as np
-from occgrid_ism.grid import GridSpec
+from occgrid_ism.grid.cells import GridSpec
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.nodes.conversions import pose_msg
+from occgrid_ism.model.presets import preset
 from occgrid_ism.nodes.ism_mapper import IsmMapper
-from occgrid_ism.nodes.mapper_config import build_mapper, declare_mapper, FileParameters
-from occgrid_ism.nodes.parameters import ParameterError
-from occgrid_ism.nodes.qos import MAP_QOS, TF_QOS, TF_STATIC_QOS
-from occgrid_ism.sensors import preset
+from occgrid_ism.ros.conversions import pose_msg
+from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper
+from occgrid_ism.ros.parameter_files import FileParameters
+from occgrid_ism.ros.parameters import ParameterError
+from occgrid_ism.ros.qos import MAP_QOS, TF_QOS, TF_STATIC_QOS
 import pytest
 from rclpy.duration import Duration
 from rclpy.node import Node

@@ -3,8 +3,9 @@
 import math
 import os
 
-from occgrid_ism.nodes.mapper_config import build_mapper, declare_mapper, FileParameters
-from occgrid_ism.nodes.parameters import ParameterError
+from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper
+from occgrid_ism.ros.parameter_files import FileParameters
+from occgrid_ism.ros.parameters import ParameterError
 import pytest
 import yaml
 

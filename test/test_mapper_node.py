@@ -5,14 +5,14 @@ import math
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 import numpy as np
-from occgrid_ism.footprint import Footprint
-from occgrid_ism.grid import GridSpec, KNOWN_LOG_ODDS
-from occgrid_ism.ism import sectoral_ism
-from occgrid_ism.map_io import load_map
-from occgrid_ism.nodes.conversions import pose_msg
+from occgrid_ism.grid.cells import GridSpec, KNOWN_LOG_ODDS
+from occgrid_ism.grid.map_files import load_map
+from occgrid_ism.ism.footprint import Footprint
+from occgrid_ism.ism.plan import sectoral_ism
 from occgrid_ism.nodes.ism_mapper import IsmMapper
-from occgrid_ism.nodes.parameters import ParameterError
-from occgrid_ism.nodes.qos import MAP_QOS
+from occgrid_ism.ros.conversions import pose_msg
+from occgrid_ism.ros.parameters import ParameterError
+from occgrid_ism.ros.qos import MAP_QOS
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -101,7 +101,7 @@ def harness(tmp_path):
 
 def _expected_llr(z, prior=0.05):
     node_spec = GridSpec(0.05, 60, 100, -1.5, 0.0)
-    from occgrid_ism.sensors import preset
+    from occgrid_ism.model.presets import preset
     model = preset('generic').model(math.radians(20), 0.1, 4.0)
     fp = Footprint.from_grid(node_spec, POSE, model)
     return fp, sectoral_ism(model, fp, z, prior, 3)
@@ -373,7 +373,7 @@ def _robot_pose_msg(kind, stamp):
 
 def _core_log_odds(pose, z, prior=0.05, model=None):
     from occgrid_ism.mapping import OccupancyMapper
-    from occgrid_ism.sensors import preset
+    from occgrid_ism.model.presets import preset
     mapper = OccupancyMapper(GridSpec(0.05, 60, 100, -1.5, 0.0), prior=prior)
     model = model or preset('generic').model(math.radians(20), 0.1, 4.0)
     mapper.integrate(model, pose, z)
@@ -408,7 +408,7 @@ def test_a_mounted_sensor_on_any_robot_pose_type_gives_the_same_map(tmp_path, de
 
 
 def test_a_multi_segment_device_on_a_pose_topic_turns_each_segment(tmp_path):
-    from occgrid_ism.sensors import preset
+    from occgrid_ism.model.presets import preset
     params = _pose_topic_params(tmp_path, **{'sensors.front.preset': 'leddar_vu8_48'})
     with ros_context() as (context, executor):
         h = _Harness(context, executor, params, 'front_range/segment_6', 'front/segment_6')

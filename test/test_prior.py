@@ -3,8 +3,8 @@
 import math
 
 import numpy as np
-from occgrid_ism.prior import convert_prior, DEFAULT_PRIOR_DENSITY, density_from_prior
-from occgrid_ism.prior import prior_for_resolution, REFERENCE_RESOLUTION
+from occgrid_ism.model.prior import convert_prior, DEFAULT_PRIOR_DENSITY, density_from_prior
+from occgrid_ism.model.prior import prior_for_resolution, REFERENCE_RESOLUTION
 import pytest
 
 

@@ -5,11 +5,11 @@ from types import SimpleNamespace
 
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
-from occgrid_ism.grid import GridSpec
+from occgrid_ism.grid.cells import GridSpec
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.nodes.range_fusion import RangeFusion
-from occgrid_ism.nodes.sensor_setup import Sensor
-from occgrid_ism.sensors import preset
+from occgrid_ism.model.presets import preset
+from occgrid_ism.ros.range_fusion import RangeFusion
+from occgrid_ism.ros.sensor_setup import Sensor
 
 SPEC = GridSpec(0.05, 60, 80, -1.5, 0.0)
 FLOATS = st.floats(width=32, allow_nan=True, allow_infinity=True, allow_subnormal=True)

@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from occgrid_ism.readings import classify_range, classify_reading
+from occgrid_ism.model.readings import classify_range, classify_reading
 import pytest
 
 

@@ -4,12 +4,12 @@ import math
 import os
 
 import numpy as np
-from occgrid_ism.carmen import read_carmen
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.laser_truth import LaserCounts
-from occgrid_ism.nodes.map_from_bag import main as map_from_bag
-from occgrid_ism.sensors import preset
-from occgrid_ism.virtual_sensors import VirtualRing
+from occgrid_ism.datasets.carmen import read_carmen
+from occgrid_ism.datasets.laser_truth import LaserCounts
+from occgrid_ism.datasets.virtual_sensors import VirtualRing
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.model.presets import preset
+from occgrid_ism.tools.map_from_bag import main as map_from_bag
 import pytest
 from test_bringup import _read_map
 from test_map_from_bag import _header, _quaternion, _types, _write_bag

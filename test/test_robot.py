@@ -5,11 +5,11 @@ import math
 import os
 
 import numpy as np
-from occgrid_ism.robot import (BasePose, OdometryDrift, PathFollower, Reading,
-                               ring_from_description, Robot, uniform_ring)
-from occgrid_ism.scene import load_scene, Scene, SceneError
-from occgrid_ism.sensors import segment_yaws
-from occgrid_ism.simulator import sample_reading
+from occgrid_ism.model.presets import segment_yaws
+from occgrid_ism.sim.robot import (BasePose, OdometryDrift, PathFollower, Reading,
+                                   ring_from_description, Robot, uniform_ring)
+from occgrid_ism.sim.scene import load_scene, Scene, SceneError
+from occgrid_ism.sim.simulator import sample_reading
 import pytest
 import yaml
 

@@ -4,8 +4,8 @@ import math
 import os
 
 from nav_msgs.msg import OccupancyGrid, Odometry
-from occgrid_ism.nodes.parameters import ParameterError
-from occgrid_ism.nodes.qos import MAP_QOS, sensor_qos, TF_QOS, TF_STATIC_QOS
+from occgrid_ism.ros.parameters import ParameterError
+from occgrid_ism.ros.qos import MAP_QOS, sensor_qos, TF_QOS, TF_STATIC_QOS
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter

@@ -3,10 +3,11 @@
 import math
 
 import numpy as np
-from occgrid_ism.grid import GridSpec, LogOddsGrid
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.grid.dense import LogOddsGrid
 from occgrid_ism.mapping import OccupancyMapper
-from occgrid_ism.robot import BasePose, PathFollower, ring_from_description, Robot
-from occgrid_ism.scene import Scene
+from occgrid_ism.sim.robot import BasePose, PathFollower, ring_from_description, Robot
+from occgrid_ism.sim.scene import Scene
 import pytest
 
 RES = 0.0625                      # exact in binary: window origins are exact multiples

@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.model.sensor_model import SensorModel
 import pytest
 from scipy.integrate import quad
 from scipy.stats import norm

@@ -4,10 +4,10 @@ import math
 import os
 
 import numpy as np
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.scene import default_scene_file, load_scene, Scene, scene_file, SceneError
-from occgrid_ism.sensor_model import SensorModel
-from occgrid_ism.simulator import nearest_targets, sample_reading
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.model.sensor_model import SensorModel
+from occgrid_ism.sim.scene import default_scene_file, load_scene, Scene, scene_file, SceneError
+from occgrid_ism.sim.simulator import nearest_targets, sample_reading
 import pytest
 
 MODEL = SensorModel(math.radians(15), 0.9, 0.02, 0.01, 10.0, 0.05, 0.05, 9.0)

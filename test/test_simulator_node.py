@@ -4,8 +4,8 @@ import math
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
-from occgrid_ism.nodes.qos import MAP_QOS
 from occgrid_ism.nodes.scan_simulator import ScanSimulator
+from occgrid_ism.ros.qos import MAP_QOS
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter

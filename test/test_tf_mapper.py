@@ -7,11 +7,11 @@ import subprocess
 from ament_index_python.packages import get_package_prefix
 from geometry_msgs.msg import TransformStamped
 import numpy as np
-from occgrid_ism.grid import GridSpec
+from occgrid_ism.grid.cells import GridSpec
 from occgrid_ism.mapping import OccupancyMapper
+from occgrid_ism.model.presets import preset
 from occgrid_ism.nodes.ism_mapper import IsmMapper
-from occgrid_ism.nodes.qos import TF_QOS, TF_STATIC_QOS
-from occgrid_ism.sensors import preset
+from occgrid_ism.ros.qos import TF_QOS, TF_STATIC_QOS
 import pytest
 from rclpy.duration import Duration
 from rclpy.node import Node

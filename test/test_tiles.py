@@ -3,11 +3,12 @@
 import math
 
 import numpy as np
-from occgrid_ism.grid import GridSpec, LogOddsGrid
-from occgrid_ism.map_io import save_grid
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.grid.dense import LogOddsGrid
+from occgrid_ism.grid.map_files import save_grid
+from occgrid_ism.grid.tiles import TiledLogOddsGrid
 from occgrid_ism.mapping import OccupancyMapper, ReadingDropped
-from occgrid_ism.sensor_model import SensorModel
-from occgrid_ism.tiles import TiledLogOddsGrid
+from occgrid_ism.model.sensor_model import SensorModel
 import pytest
 
 MODEL = SensorModel(math.radians(25), 0.9, 0.02, 0.01, 3.0, 0.05, 0.05, 2.5)

@@ -1,5 +1,5 @@
 """
-Tests of occgrid_ism.transforms, the ROS-free transform buffer.
+Tests of occgrid_ism.geometry.transforms, the ROS-free transform buffer.
 
 Expected values come from 4x4 homogeneous matrices built here from the quaternion formula, from
 rotations about one axis (where slerp is linear in the angle), or by hand; never from the
@@ -9,8 +9,8 @@ module's own arithmetic. Where tf2_ros is importable, lookups are compared with 
 import math
 
 import numpy as np
-from occgrid_ism.transforms import (normalize_quaternion, Transform, TransformBuffer,
-                                    TransformError)
+from occgrid_ism.geometry.transforms import (normalize_quaternion, Transform, TransformBuffer,
+                                             TransformError)
 import pytest
 
 NS = 1_000_000_000

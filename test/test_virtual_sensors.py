@@ -3,9 +3,9 @@
 import math
 
 import numpy as np
-from occgrid_ism.carmen import beam_angles, LaserScan
-from occgrid_ism.sensor_model import SensorModel
-from occgrid_ism.virtual_sensors import ring_yaws, VirtualRing
+from occgrid_ism.datasets.carmen import beam_angles, LaserScan
+from occgrid_ism.datasets.virtual_sensors import ring_yaws, VirtualRing
+from occgrid_ism.model.sensor_model import SensorModel
 import pytest
 
 DEG = math.pi / 180.0

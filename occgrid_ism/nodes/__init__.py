@@ -1,1 +1,1 @@
-"""ROS 2 nodes of occgrid_ism: thin wrappers that convert messages and call the core."""
+"""The ROS 2 executables of occgrid_ism: each wires the ROS layer to the core, nothing more."""

@@ -8,14 +8,14 @@ import time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
-from occgrid_ism.evaluation import map_quality, robot_map_summary, target_errors
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.nodes.conversions import pose_xyyaw
-from occgrid_ism.nodes.parameters import declare, ParameterError
-from occgrid_ism.nodes.qos import MAP_QOS
-from occgrid_ism.nodes.spin import run_node
-from occgrid_ism.render import render_map
-from occgrid_ism.scene import default_scene_file, load_scene, scene_file
+from occgrid_ism.evaluation.metrics import map_quality, robot_map_summary, target_errors
+from occgrid_ism.evaluation.render import render_map
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.ros.conversions import pose_xyyaw
+from occgrid_ism.ros.parameters import declare, ParameterError
+from occgrid_ism.ros.qos import MAP_QOS
+from occgrid_ism.ros.spin import run_node
+from occgrid_ism.sim.scene import default_scene_file, load_scene, scene_file
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from std_msgs.msg import UInt64

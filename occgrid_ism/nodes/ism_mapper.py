@@ -6,16 +6,16 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
-from occgrid_ism.map_io import save_grid
-from occgrid_ism.nodes.conversions import occupancy_grid_msg
-from occgrid_ism.nodes.diagnostics import fusion_status
-from occgrid_ism.nodes.mapper_config import build_mapper, declare_mapper, RUNTIME_PARAMETERS
-from occgrid_ism.nodes.parameters import declare
-from occgrid_ism.nodes.pose_sources import ROBOT_POSE_TYPES
-from occgrid_ism.nodes.qos import MAP_QOS, sensor_qos, TF_QOS, TF_STATIC_QOS
-from occgrid_ism.nodes.range_fusion import RangeFusion
-from occgrid_ism.nodes.spin import run_node
-from occgrid_ism.transforms import TransformError
+from occgrid_ism.geometry.transforms import TransformError
+from occgrid_ism.grid.map_files import save_grid
+from occgrid_ism.ros.conversions import occupancy_grid_msg
+from occgrid_ism.ros.diagnostics import fusion_status
+from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper, RUNTIME_PARAMETERS
+from occgrid_ism.ros.parameters import declare
+from occgrid_ism.ros.pose_sources import ROBOT_POSE_TYPES
+from occgrid_ism.ros.qos import MAP_QOS, sensor_qos, TF_QOS, TF_STATIC_QOS
+from occgrid_ism.ros.range_fusion import RangeFusion
+from occgrid_ism.ros.spin import run_node
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import Range
@@ -69,7 +69,7 @@ class IsmMapper(Node):
             f'{len(self.sensors)} sensor(s), {self.spec.width}x{self.spec.height} cells at '
             f'{self.spec.resolution} m ({self._layout_text()}), ism={self.mapper.ism} '
             f'sectors={self.mapper.sectors} prior={self.mapper.prior:.6g}, '
-            f'kernels={self.config.kernels} ({self.config.kernels_seconds:.2f} s), '
+            f'kernels={self.config.kernels_used} ({self.config.kernels_seconds:.2f} s), '
             f'fuse_misses={self.config.fuse_misses}, poses: '
             f'{", ".join(sorted({s.pose_kind for s in self.sensors}))}')
 

@@ -8,15 +8,15 @@ import time
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
-from occgrid_ism.nodes.parameters import declare, ParameterError
-from occgrid_ism.nodes.qos import MAP_QOS, TF_QOS, TF_STATIC_QOS
-from occgrid_ism.nodes.spin import run_node
-from occgrid_ism.robot import (BasePose, OdometryDrift, PathFollower, ring_from_description,
-                               Robot, uniform_ring)
-from occgrid_ism.scene import load_scene, RobotPath, scene_file, SceneError
-from occgrid_ism.sensors import MODEL_FIELDS, PRESETS
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.model.presets import MODEL_FIELDS, PRESETS
+from occgrid_ism.ros.conversions import occupancy_grid_msg, pose_msg
+from occgrid_ism.ros.parameters import declare, ParameterError
+from occgrid_ism.ros.qos import MAP_QOS, TF_QOS, TF_STATIC_QOS
+from occgrid_ism.ros.spin import run_node
+from occgrid_ism.sim.robot import (BasePose, OdometryDrift, PathFollower, ring_from_description,
+                                   Robot, uniform_ring)
+from occgrid_ism.sim.scene import load_scene, RobotPath, scene_file, SceneError
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data

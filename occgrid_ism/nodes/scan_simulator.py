@@ -6,14 +6,14 @@ import sys
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 import numpy as np
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.nodes.conversions import occupancy_grid_msg, pose_msg
-from occgrid_ism.nodes.parameters import declare, ParameterError
-from occgrid_ism.nodes.qos import MAP_QOS
-from occgrid_ism.nodes.spin import run_node
-from occgrid_ism.scene import default_scene_file, load_scene, SceneError
-from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
-from occgrid_ism.simulator import sample_reading
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.model.presets import MODEL_FIELDS, preset, PRESETS, segment_yaws
+from occgrid_ism.ros.conversions import occupancy_grid_msg, pose_msg
+from occgrid_ism.ros.parameters import declare, ParameterError
+from occgrid_ism.ros.qos import MAP_QOS
+from occgrid_ism.ros.spin import run_node
+from occgrid_ism.sim.scene import default_scene_file, load_scene, SceneError
+from occgrid_ism.sim.simulator import sample_reading
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Range

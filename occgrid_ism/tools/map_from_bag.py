@@ -4,7 +4,7 @@ map_from_bag: the map ``ism_mapper`` would have made of a recorded rosbag2 bag.
 The bag (sqlite3 or mcap) is read with the ``rosbags`` library; the parameter file is the one
 ``ism_mapper`` takes, read through the same declaration (:func:`declare_mapper`), so the
 sensors, pose sources and grid are the node's. Every message goes to the node's own per-reading
-path (:class:`~occgrid_ism.nodes.range_fusion.RangeFusion`) in the bag's order, with its log
+path (:class:`~occgrid_ism.ros.range_fusion.RangeFusion`) in the bag's order, with its log
 time as the time it arrived: readings wait for their poses and transforms, and give up, as they
 did live. The nav2 map pair (and a PNG) is written as the node's ``~/save_map`` writes it::
 
@@ -18,18 +18,16 @@ the bag, no reading fused at all) and output it cannot write.
 
 import argparse
 from pathlib import Path
-import re
 import sys
 import time
 
-from occgrid_ism.map_io import save_grid
-from occgrid_ism.nodes.mapper_config import (build_mapper, declare_mapper, FileParameters,
-                                             flatten_parameters)
-from occgrid_ism.nodes.parameters import ParameterError
-from occgrid_ism.nodes.pose_sources import pose_of_message, ROBOT_POSE_TYPES
-from occgrid_ism.nodes.range_fusion import RangeFusion
+from occgrid_ism.grid.map_files import save_grid
+from occgrid_ism.ros.mapper_config import build_mapper, read_config
+from occgrid_ism.ros.parameter_files import load_parameters, ParameterFileError
+from occgrid_ism.ros.parameters import ParameterError
+from occgrid_ism.ros.pose_sources import pose_of_message, ROBOT_POSE_TYPES
+from occgrid_ism.ros.range_fusion import RangeFusion
 from rclpy.expand_topic_name import expand_topic_name
-import yaml
 
 __all__ = ['BagInputError', 'load_parameters', 'read_config', 'TopicNames', 'map_bag',
            'save_outputs', 'summary', 'main']
@@ -37,9 +35,6 @@ __all__ = ['BagInputError', 'load_parameters', 'read_config', 'TopicNames', 'map
 RANGE_TYPE = 'sensor_msgs/msg/Range'
 POSE_STAMPED_TYPE = ROBOT_POSE_TYPES['pose_stamped']
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
-
-#: Parameters every rclpy node declares, which a mapper's parameter file may set.
-NODE_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 #: Time past the bag's last log time of the final expiry: beyond any wait (the pose and
 #: transform tolerances are at most 10 s), so every reading still waiting gets its last try.
@@ -57,122 +52,6 @@ class BagInputError(Exception):
 def _one_line(exc):
     text = ' '.join(str(exc).split())
     return text or type(exc).__name__
-
-
-# -- parameters -------------------------------------------------------------------------------
-
-def _join(namespace, node):
-    return f'{namespace.rstrip("/")}/{node}'
-
-
-def _section_matches(key, fqn):
-    """
-    Whether parameter-file section ``key`` applies to the node ``fqn`` (``/ns/name``).
-
-    As rcl: a key without a leading slash is absolute (``ism_mapper`` is ``/ism_mapper``),
-    ``*`` stands for one name token or part of one, ``**`` for any number of tokens.
-    """
-    pattern = ''
-    for token in key.strip('/').split('/'):
-        if token == '**':
-            pattern += '(/[^/]+)*'
-        else:
-            pattern += '/' + re.escape(token).replace(r'\*', '[^/]*')
-    return re.fullmatch(pattern, fqn) is not None
-
-
-def load_parameters(files, overrides=(), node='ism_mapper', namespace='/'):
-    """
-    Return the flat parameters of one node from ROS 2 parameter files and overrides.
-
-    Parameters
-    ----------
-    files : list of str
-        Parameter files, applied in order; in each, every section naming the node (its name,
-        ``/ns/name``, or a wildcard such as ``/**``) applies in the order of the file.
-    overrides : list of str
-        ``NAME:=VALUE`` (VALUE in YAML, as ``-p`` of ``--ros-args``), applied after the files.
-    node, namespace : str
-        The node whose sections apply.
-
-    Returns
-    -------
-    dict
-        ``{dotted name: value}``.
-
-    Raises
-    ------
-    BagInputError
-        For a file that cannot be read or is not YAML.
-    ParameterError
-        For a file without a section of the node, or a malformed override.
-
-    """
-    fqn = _join(namespace, node)
-    values = {}
-    sections = []
-    matched = False
-    for path in files:
-        try:
-            with open(path) as f:
-                content = yaml.safe_load(f)
-        except OSError as exc:
-            raise BagInputError(f'parameter file {path}: cannot be read ({exc.strerror})') \
-                from None
-        except yaml.YAMLError as exc:
-            raise BagInputError(f'parameter file {path}: not valid YAML ({_one_line(exc)})') \
-                from None
-        if content is None:
-            content = {}
-        if not isinstance(content, dict):
-            raise ParameterError(f'parameter file {path}: expected node names, each with '
-                                 'ros__parameters')
-        for key, section in content.items():
-            sections.append(str(key))
-            if not _section_matches(str(key), fqn):
-                continue
-            parameters = section.get('ros__parameters') if isinstance(section, dict) else None
-            if not isinstance(parameters, dict):
-                raise ParameterError(f'parameter file {path}: section {key!r} has no '
-                                     'ros__parameters mapping')
-            matched = True
-            values.update(flatten_parameters(parameters))
-    if files and not matched:
-        raise ParameterError(f'parameter file(s) {", ".join(files)}: no section for node {fqn} '
-                             f'(sections: {", ".join(sections) or "none"}); see --node')
-    for item in overrides:
-        name, sep, text = item.partition(':=')
-        try:
-            value = yaml.safe_load(text) if sep and name else None
-        except yaml.YAMLError:
-            value = None
-        if value is None:
-            raise ParameterError(f'parameter override {item!r}: expected NAME:=VALUE')
-        values[name] = value
-    return values
-
-
-def read_config(values):
-    """
-    Declare the mapper's parameters over ``values`` and return the configuration.
-
-    Raises ParameterError naming a refused parameter, or listing the names no mapper parameter
-    has (``use_sim_time`` and rclpy's other node parameters are allowed).
-    """
-    declare = FileParameters(values)
-    try:
-        config = declare_mapper(declare)
-    except ParameterError as exc:
-        # A sensor's own parameters are declared last: only the others can be told unknown.
-        unknown = [n for n in declare.unknown() if n not in NODE_PARAMETERS
-                   and not (n.startswith('sensors.') and n.count('.') > 1)]
-        hint = f' (unknown parameters: {", ".join(unknown)})' if unknown else ''
-        raise ParameterError(f'{exc}{hint}') from None
-    unknown = [n for n in declare.unknown() if n not in NODE_PARAMETERS]
-    if unknown:
-        raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}: the mapper declares '
-                             'no parameter of that name')
-    return config
 
 
 # -- topics -----------------------------------------------------------------------------------
@@ -467,7 +346,7 @@ def summary(result):
 
 def save_outputs(result, map_path, png=False):
     """Write ``<map_path>.pgm``/``.yaml`` as ism_mapper saves them (and ``.png``); the paths."""
-    from occgrid_ism.render import render_map
+    from occgrid_ism.evaluation.render import render_map
     grid, spec = result.mapper.grid, result.mapper.spec      # a growing map's own
     try:
         paths = list(save_grid(map_path, grid))
@@ -577,7 +456,7 @@ def main(argv=None):
     except ParameterError as exc:
         print(f'map_from_bag: error: {exc}', file=sys.stderr)
         return 1
-    except BagInputError as exc:
+    except (BagInputError, ParameterFileError) as exc:
         print(f'map_from_bag: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

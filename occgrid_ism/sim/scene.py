@@ -11,7 +11,7 @@ A scene file (YAML) reads::
       - {type: segment, points: [[x0, y0], [x1, y1]]}
       - {type: polyline, points: [[x0, y0], [x1, y1], [x2, y2]]}
       - {type: polygon, points: [[x0, y0], [x1, y1], [x2, y2]]}
-    robot:                       # optional: the path of a mobile robot (occgrid_ism.robot)
+    robot:                       # optional: the path of a mobile robot (occgrid_ism.sim.robot)
       waypoints: [[x0, y0], [x1, y1], ...]   # at least two, inside bounds, no repeats in a row
       speed: 0.5                 # m/s while driving, > 0
       turn_rate: 1.0             # rad/s while turning in place, > 0

@@ -2,29 +2,32 @@
 The mapper's parameters: declared, validated once, and the core mapper built from them.
 
 ``ism_mapper`` declares them on its node; ``map_from_bag`` reads the same parameter file through
-:class:`FileParameters`, so both start from one set of names, defaults, ranges and checks.
+:class:`~occgrid_ism.ros.parameter_files.FileParameters`, so both start from one set of names,
+defaults, ranges and checks.
 """
 
 import math
 from types import SimpleNamespace
 
 from occgrid_ism import kernels
-from occgrid_ism.grid import GridSpec
-from occgrid_ism.mapping import ISM_KINDS, OccupancyMapper, STORAGE_KINDS
-from occgrid_ism.nodes.parameters import ParameterError, validate_topic
-from occgrid_ism.nodes.pose_sources import ROBOT_POSE_TYPES
-from occgrid_ism.nodes.sensor_setup import declare_sensors
-from occgrid_ism.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
-from occgrid_ism.tiles import TILE_SIZES
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.grid.tiles import TILE_SIZES
+from occgrid_ism.mapping import enable_kernels, ISM_KINDS, OccupancyMapper, STORAGE_KINDS
+from occgrid_ism.model.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
+from occgrid_ism.ros.parameter_files import FileParameters, NODE_PARAMETERS
+from occgrid_ism.ros.parameters import ParameterError, validate_topic
+from occgrid_ism.ros.pose_sources import ROBOT_POSE_TYPES
+from occgrid_ism.ros.sensor_setup import declare_sensors
 from rclpy.parameter import Parameter
 
-#: Per-reading kernels: numpy (the default and reference) or numba (occgrid_ism.kernels).
-KERNELS = ('numpy', 'numba')
+#: Per-reading kernels: numpy (the default and reference), numba (occgrid_ism.kernels), or
+#: auto (numba where it can be imported, else numpy).
+KERNELS = ('numpy', 'numba', 'auto')
 
-__all__ = ['declare_mapper', 'build_mapper', 'FileParameters', 'flatten_parameters', 'EXECUTORS',
+__all__ = ['declare_mapper', 'build_mapper', 'read_config', 'EXECUTORS',
            'RUNTIME_PARAMETERS']
 
-#: Executors the node can run on (see nodes/spin.py).
+#: Executors the node can run on (see ros/spin.py).
 EXECUTORS = ('single_threaded', 'events')
 
 #: Parameters a running node applies when they are set; every other one is read-only.
@@ -87,7 +90,8 @@ def declare_mapper(declare):
                         'Obstacle density of the world, per square metre: the prior of a cell '
                         'of edge a is 1 - exp(-density a^2) (used when prior is 0)', 1e-3, 1e5)
     c.kernels = d('kernels', 'numpy', f'Per-reading kernels, one of {KERNELS}: numpy (the '
-                  'reference) or numba (compiled at start-up, cached; needs numba)')
+                  'reference), numba (compiled at start-up, cached; needs numba) or auto '
+                  '(numba where importable, else numpy)')
     c.fuse_misses = d('fuse_misses', False,
                       'Fuse +Inf readings (no return within range) as free space along the '
                       'whole FOV; off, they are counted (miss_not_fused) and change nothing')
@@ -194,14 +198,17 @@ def build_mapper(c):
     """
     Return the grid spec and the OccupancyMapper of a configuration from declare_mapper.
 
-    With ``kernels: numba`` the compiled kernels are enabled first (compiled, or loaded from
-    numba's cache, and warmed up), so that no reading waits for them; ``c.kernels_seconds``
-    says how long that took.
+    With ``kernels: numba`` (or ``auto`` where numba imports) the compiled kernels are enabled
+    first (compiled, or loaded from numba's cache, and run on a reading of every kind), so that
+    no reading waits for them; ``c.kernels_seconds`` says how long that took, and
+    ``c.kernels_used`` which path runs.
     """
     c.kernels_seconds = 0.0
-    if c.kernels == 'numba':
+    c.kernels_used = 'numba' if c.kernels == 'numba' or (
+        c.kernels == 'auto' and kernels.available()) else 'numpy'
+    if c.kernels_used == 'numba':
         try:
-            c.kernels_seconds = kernels.enable()
+            c.kernels_seconds = enable_kernels()
         except ImportError as exc:
             raise ParameterError(f"parameter 'kernels' is 'numba', but numba cannot be "
                                  f'imported ({exc}); allowed: numpy, or install numba') from None
@@ -213,63 +220,24 @@ def build_mapper(c):
     return spec, mapper
 
 
-class FileParameters:
+def read_config(values):
     """
-    A ``declare`` over the parameters of one node in a ROS 2 parameter file.
+    Declare the mapper's parameters over ``values`` and return the configuration.
 
-    It applies what rclpy's declaration does for the mapper's parameters: the default for a
-    missing one, the type of the default (an integer is accepted for a float), and the
-    declared range; unknown parameters are refused, so a typo does not pass silently.
-
-    Parameters
-    ----------
-    values : dict
-        The node's ``ros__parameters``, nested as in the file.
-
+    Raises ParameterError naming a refused parameter, or listing the names no mapper parameter
+    has (``use_sim_time`` and rclpy's other node parameters are allowed).
     """
-
-    def __init__(self, values):
-        self.values = dict(flatten_parameters(values or {}))
-        self.declared = set()
-
-    def __call__(self, name, default, description, lo=None, hi=None):
-        """Return the value of ``name`` (or ``default``), checked like a declaration."""
-        self.declared.add(name)
-        if name not in self.values:
-            return None if isinstance(default, Parameter.Type) else default
-        value = self.values[name]
-        if isinstance(default, Parameter.Type):      # a typed declaration without a default
-            ok = isinstance(value, list) and all(isinstance(v, str) for v in value)
-        elif isinstance(default, bool) or isinstance(value, bool):
-            ok = isinstance(value, bool) and isinstance(default, bool)
-        elif isinstance(default, float):
-            ok = isinstance(value, (int, float))
-            value = float(value) if ok else value
-        elif isinstance(default, int):
-            ok = isinstance(value, int)
-        elif isinstance(default, str):
-            ok = isinstance(value, str)
-        else:
-            ok = isinstance(value, list) and all(
-                isinstance(v, type(default[0])) or (isinstance(default[0], float) and
-                                                    isinstance(v, int)) for v in value)
-            value = [float(v) for v in value] if ok and isinstance(default[0], float) else value
-        if not ok:
-            raise ParameterError(f'parameter {name!r} is {value!r}; allowed: a value of the '
-                                 f'type of {default!r}')
-        if lo is not None and not lo <= value <= hi:
-            raise ParameterError(f'parameter {name!r} is {value!r}; allowed: [{lo}, {hi}]')
-        return value
-
-    def unknown(self):
-        """Return the names in the file that no declaration asked for."""
-        return sorted(set(self.values) - self.declared)
-
-
-def flatten_parameters(values, prefix=''):
-    """Yield ``(dotted name, value)`` of nested ``ros__parameters`` (``sensors.a.topic``)."""
-    for key, value in values.items():
-        if isinstance(value, dict):
-            yield from flatten_parameters(value, f'{prefix}{key}.')
-        else:
-            yield f'{prefix}{key}', value
+    declare = FileParameters(values)
+    try:
+        config = declare_mapper(declare)
+    except ParameterError as exc:
+        # A sensor's own parameters are declared last: only the others can be told unknown.
+        unknown = [n for n in declare.unknown() if n not in NODE_PARAMETERS
+                   and not (n.startswith('sensors.') and n.count('.') > 1)]
+        hint = f' (unknown parameters: {", ".join(unknown)})' if unknown else ''
+        raise ParameterError(f'{exc}{hint}') from None
+    unknown = [n for n in declare.unknown() if n not in NODE_PARAMETERS]
+    if unknown:
+        raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}: the mapper declares '
+                             'no parameter of that name')
+    return config

@@ -10,11 +10,10 @@ from collections import deque
 import math
 import time
 
-from occgrid_ism.nodes.conversions import stamp_ns
-from occgrid_ism.nodes.diagnostics import DROP_REASONS, FusionCounters, Throttle
-from occgrid_ism.nodes.pose_sources import (pose_of_message, StampedPoses, StaticPose,
-                                            TfPoses, WAIT)
-from occgrid_ism.readings import classify_reading
+from occgrid_ism.model.readings import classify_reading
+from occgrid_ism.ros.conversions import stamp_ns
+from occgrid_ism.ros.diagnostics import DROP_REASONS, FusionCounters, Throttle
+from occgrid_ism.ros.pose_sources import pose_of_message, StampedPoses, StaticPose, TfPoses, WAIT
 
 __all__ = ['RangeFusion']
 
@@ -33,7 +32,7 @@ class RangeFusion:
     ----------
     mapper : OccupancyMapper
     sensors : list of Sensor
-        From :func:`occgrid_ism.nodes.sensor_setup.declare_sensors`.
+        From :func:`occgrid_ism.ros.sensor_setup.declare_sensors`.
     map_frame : str
         Frame of the grid; TF lookups give sensor poses in it.
     robot_pose_topic : str

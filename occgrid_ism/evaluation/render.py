@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from occgrid_ism.map_io import atomic_write
+from occgrid_ism.grid.map_files import atomic_write
 
 __all__ = ['render_map']
 

@@ -8,7 +8,7 @@ Every value carries its source; ``ASSUMED`` marks a value no datasheet could con
 from dataclasses import dataclass, replace
 import math
 
-from occgrid_ism.sensor_model import SensorModel
+from occgrid_ism.model.sensor_model import SensorModel
 
 __all__ = ['Preset', 'PRESETS', 'MODEL_FIELDS', 'preset', 'segment_yaws']
 

@@ -10,7 +10,7 @@ first, for ``laps`` laps (0: for ever).
 
 Each sensor of the ring sits at a ``mount`` ``(x, y, yaw)`` on the base and fires at its own
 ``rate`` (Hz) from its own ``phase`` (s): at ``phase + k / rate``, so sensors are not in
-lockstep. A reading is sampled exactly as :func:`occgrid_ism.simulator.sample_reading` samples
+lockstep. A reading is sampled exactly as :func:`occgrid_ism.sim.simulator.sample_reading` samples
 it (the SM of eq 7-16, nearest targets within ``ring_width``) at the sensor's true pose.
 
 Odometry (``odom -> base_link``) integrates the true motion with a systematic error
@@ -29,56 +29,17 @@ import math
 import re
 
 import numpy as np
-from occgrid_ism.sensors import MODEL_FIELDS, preset, segment_yaws
-from occgrid_ism.simulator import sample_reading
+from occgrid_ism.geometry.planar import compose, invert, wrap_angle
+from occgrid_ism.model.presets import MODEL_FIELDS, preset, segment_yaws
+from occgrid_ism.sim.simulator import sample_reading
 
 __all__ = ['PathFollower', 'OdometryDrift', 'RingSensor', 'BasePose', 'Reading', 'Robot',
-           'compose', 'invert', 'wrap_angle', 'ring_from_description', 'uniform_ring',
-           'SENSOR_KEYS']
+           'ring_from_description', 'uniform_ring', 'SENSOR_KEYS']
 
 #: Keys of one sensor's description (besides the preset overrides of ``MODEL_FIELDS``).
 SENSOR_KEYS = ('name', 'preset', 'mount', 'rate', 'phase')
 
 _NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
-
-
-def wrap_angle(angle):
-    """Angle wrapped to ``[-pi, pi)``, radians."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def compose(a, b):
-    """
-    Planar pose ``a ∘ b``: pose ``b``, given in the frame of pose ``a``, in ``a``'s parent frame.
-
-    Parameters
-    ----------
-    a, b : tuple of float
-        ``(x, y, yaw)``.
-
-    Returns
-    -------
-    tuple of float
-        ``(x, y, yaw)``, the yaw wrapped to ``[-pi, pi)``.
-
-    Examples
-    --------
-    >>> x, y, yaw = compose((1.0, 0.0, math.pi / 2), (2.0, 0.0, 0.0))
-    >>> round(x, 9), round(y, 9), round(yaw, 9)
-    (1.0, 2.0, 1.570796327)
-
-    """
-    ax, ay, ayaw = a
-    bx, by, byaw = b
-    c, s = math.cos(ayaw), math.sin(ayaw)
-    return ax + c * bx - s * by, ay + s * bx + c * by, wrap_angle(ayaw + byaw)
-
-
-def invert(a):
-    """Return the inverse of planar pose ``a``: composed with ``a``, it gives the identity."""
-    ax, ay, ayaw = a
-    c, s = math.cos(ayaw), math.sin(ayaw)
-    return -c * ax - s * ay, s * ax - c * ay, wrap_angle(-ayaw)
 
 
 def _finite(name, value, low=-math.inf, high=math.inf, low_open=False):
@@ -205,7 +166,7 @@ class PathFollower:
     @classmethod
     def from_path(cls, path, laps=1, reverse=False, speed=None, turn_rate=None):
         """
-        Follower of a scene's :class:`~occgrid_ism.scene.RobotPath`.
+        Follower of a scene's :class:`~occgrid_ism.sim.scene.RobotPath`.
 
         Parameters
         ----------
@@ -413,7 +374,7 @@ def ring_from_description(sensors):
     ----------
     sensors : list of dict
         One mapping per sensor: ``name`` (a letter, then letters, digits, ``_``), ``preset``
-        (a key of :data:`occgrid_ism.sensors.PRESETS` that gives FOV and range; default
+        (a key of :data:`occgrid_ism.model.presets.PRESETS` that gives FOV and range; default
         ``vl53l0x``), ``mount`` ``[x, y, yaw]`` on the base (default at the centre, forward),
         ``rate`` in Hz (default 10), ``phase`` in s in ``[0, 1 / rate)`` (default 0), and any
         override of ``MODEL_FIELDS``.
@@ -593,8 +554,8 @@ class Robot:
         """
         One reading of ``sensor``'s ``segment`` from base pose ``base``, drawn from ``rng``.
 
-        Exactly :func:`~occgrid_ism.simulator.sample_reading` at the segment's true pose, on the
-        part of the scene within the sensor's range (the same result, cast on fewer targets).
+        Exactly :func:`~occgrid_ism.sim.simulator.sample_reading` at the segment's true pose, on
+        the part of the scene within the sensor's range (the same result, cast on fewer targets).
         A detection is reported within ``[r_min, r_max]`` (noise can take it out).
         """
         pose = sensor.segment_pose(base, segment)

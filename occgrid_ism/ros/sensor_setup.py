@@ -3,9 +3,9 @@
 import math
 import re
 
-from occgrid_ism.nodes.parameters import ParameterError, validate_topic
-from occgrid_ism.robot import compose
-from occgrid_ism.sensors import MODEL_FIELDS, preset, PRESETS, segment_yaws
+from occgrid_ism.geometry.planar import compose
+from occgrid_ism.model.presets import MODEL_FIELDS, preset, PRESETS, segment_yaws
+from occgrid_ism.ros.parameters import ParameterError, validate_topic
 
 __all__ = ['Sensor', 'declare_sensors', 'POSE_KINDS']
 
@@ -82,7 +82,7 @@ def declare_sensors(declare, names):
     ----------
     declare : callable
         ``declare(name, default, description, lo=None, hi=None)`` returning the value (see
-        :func:`occgrid_ism.nodes.parameters.declare`).
+        :func:`occgrid_ism.ros.parameters.declare`).
     names : list of str
         The ``sensors.names`` parameter.
 

@@ -30,8 +30,8 @@ import sys
 import tempfile
 import time
 
-from occgrid_ism.nodes.qos import MAP_QOS, TF_STATIC_QOS
-from occgrid_ism.nodes.spin import run_node
+from occgrid_ism.ros.qos import MAP_QOS, TF_STATIC_QOS
+from occgrid_ism.ros.spin import run_node
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)

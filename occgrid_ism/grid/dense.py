@@ -1,5 +1,5 @@
 """
-The fusion grid: a log-odds occupancy map with clamping, and its geometry.
+The dense fusion grid: a log-odds occupancy map with clamping, every cell in one array.
 
 Readings are fused by adding each ISM log-likelihood ratio to the cell's log-odds
 (independent-ISM Bayesian fusion, as the paper fuses its 16 scans), clamped so that the map can
@@ -7,92 +7,17 @@ change again (OctoMap's 0.12 / 0.97 by default). The map's display prior is 0.5 
 "unknown", which is a different thing from the ISM prior, a model of the world.
 """
 
-from array import array
-import math
-
 import numpy as np
 from occgrid_ism import kernels
+from occgrid_ism.grid.cells import (CHUNK_CELLS, GridSpec, known_cells, logit, occupancy_values,
+                                    sigmoid, unknown_data)
 
-__all__ = ['GridSpec', 'LogOddsGrid', 'logit', 'KNOWN_LOG_ODDS', 'RUN_SHIFT']
-
-#: Smallest |log-odds| of a cell that counts as known (P outside 0.4975..0.5025).
-KNOWN_LOG_ODDS = 0.01
-
-#: Cells converted at a time by :meth:`LogOddsGrid.occupancy_data`, :meth:`~LogOddsGrid.known`
-#: and :meth:`~LogOddsGrid.probability`: bounds their float64 temporaries to 2 MB each.
-CHUNK_CELLS = 1 << 18
+__all__ = ['LogOddsGrid', 'RUN_SHIFT']
 
 #: The publish cache of :class:`LogOddsGrid` marks changes by runs of ``2 ** RUN_SHIFT`` (64)
 #: consecutive flat cells: one flag a run, so the marks of a 25 M cell map take 0.4 MB and a
 #: publish converts at most 63 cells more per changed run than the changed cells themselves.
 RUN_SHIFT = 6
-
-
-def logit(p):
-    """Log-odds ``log(p / (1 - p))``."""
-    p = np.asarray(p, dtype=float)
-    return np.log(p) - np.log1p(-p)
-
-
-class GridSpec:
-    """
-    Geometry of a 2D grid: resolution, size in cells, origin of cell (0, 0)'s corner, frame.
-
-    Parameters
-    ----------
-    resolution : float
-        Cell edge, metres.
-    width, height : int
-        Number of cells along x and y.
-    origin_x, origin_y : float
-        Position of the outer corner of cell (0, 0) in ``frame_id``, metres.
-    frame_id : str
-        The frame the grid lives in.
-
-    """
-
-    #: Most cells along either axis.
-    MAX_CELLS_A_SIDE = 100_000
-
-    def __init__(self, resolution, width, height, origin_x=0.0, origin_y=0.0, frame_id='map'):
-        resolution = float(resolution)
-        if not (math.isfinite(resolution) and resolution > 0.0):
-            raise ValueError(f'resolution={resolution!r} must be a positive number of metres')
-        for name, value in (('width', width), ('height', height)):
-            if not _is_integer(value) or not 0 < int(value) <= self.MAX_CELLS_A_SIDE:
-                raise ValueError(f'{name}={value!r} must be an integer in '
-                                 f'[1, {self.MAX_CELLS_A_SIDE}] cells')
-        for name, value in (('origin_x', origin_x), ('origin_y', origin_y)):
-            if not math.isfinite(float(value)):
-                raise ValueError(f'{name}={value!r} must be finite')
-        self.resolution = resolution
-        self.width = int(width)
-        self.height = int(height)
-        self.origin_x = float(origin_x)
-        self.origin_y = float(origin_y)
-        self.frame_id = str(frame_id)
-
-    def __repr__(self):
-        return (f'GridSpec(resolution={self.resolution!r}, width={self.width!r}, '
-                f'height={self.height!r}, origin_x={self.origin_x!r}, '
-                f'origin_y={self.origin_y!r}, frame_id={self.frame_id!r})')
-
-    def __eq__(self, other):
-        return isinstance(other, GridSpec) and repr(self) == repr(other)
-
-    def __hash__(self):
-        return hash(repr(self))
-
-    @property
-    def size(self):
-        """Count the cells."""
-        return self.width * self.height
-
-    def cell_centers(self):
-        """Arrays ``(x, y)`` of shape ``(height, width)``: the centre of every cell."""
-        xs = self.origin_x + (np.arange(self.width) + 0.5) * self.resolution
-        ys = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
-        return np.meshgrid(xs, ys)
 
 
 class LogOddsGrid:
@@ -206,7 +131,7 @@ class LogOddsGrid:
         """
         p = np.empty(self.spec.size)
         for part in self._chunks():
-            _sigmoid(self.log_odds[part], out=p[part])
+            sigmoid(self.log_odds[part], out=p[part])
         return p.reshape(self.spec.height, self.spec.width)
 
     def known(self):
@@ -220,7 +145,7 @@ class LogOddsGrid:
         """
         out = np.empty(self.spec.size, dtype=bool)
         for part in self._chunks():
-            _known(self.log_odds[part], self.observed[part], out[part])
+            known_cells(self.log_odds[part], self.observed[part], out[part])
         return out
 
     def occupancy_data(self, cells=None):
@@ -256,7 +181,7 @@ class LogOddsGrid:
         is the grid's own and changes with it: copy it to keep a snapshot.
         """
         if self._cache is None:
-            self._cache = _unknown_data(self.spec.size)
+            self._cache = unknown_data(self.spec.size)
             self._cache_np = np.frombuffer(self._cache, dtype=np.int8)
             self._changed = np.zeros((self.spec.size + (1 << RUN_SHIFT) - 1) >> RUN_SHIFT,
                                      dtype=bool)
@@ -304,7 +229,7 @@ class LogOddsGrid:
             self.published_data()
         if self._spare is None or (self._cache is not None and self._spare[2] is None):
             self._spare = (np.empty_like(self.log_odds), np.empty_like(self.observed),
-                           None if self._cache is None else _unknown_data(spec.size))
+                           None if self._cache is None else unknown_data(spec.size))
         spare_lo, spare_obs, spare_cache = self._spare
         shape = (spec.height, spec.width)
         _shift_into(self.log_odds.reshape(shape), spare_lo.reshape(shape), dx, dy, 0.0)
@@ -336,34 +261,6 @@ class LogOddsGrid:
                 len(self._cache) + self._changed.nbytes, 'spare': spare}
 
 
-def occupancy_values(log_odds, observed, out):
-    """
-    Write the ``OccupancyGrid.data`` values of cells into ``out`` (int8) and return it.
-
-    ``log_odds`` (float32) and ``observed`` (bool) are the cells' values, of ``out``'s length:
-    -1 for a cell that is not known (observed with ``|log-odds| >= 0.01``), else
-    ``rint(100 P)`` with ``P`` computed in float64. Temporaries are the inputs' size.
-    """
-    p = _sigmoid(log_odds, out=np.empty(log_odds.shape))
-    p *= 100.0
-    np.rint(p, out=p)
-    out[...] = p
-    out[~_known(log_odds, observed, np.empty(log_odds.shape, dtype=bool))] = -1
-    return out
-
-
-def _known(log_odds, observed, out):
-    """Write whether cells are known (observed, ``|log-odds| >= 0.01``) into ``out``."""
-    np.greater_equal(np.abs(log_odds), KNOWN_LOG_ODDS, out=out)
-    out &= observed
-    return out
-
-
-def _unknown_data(size):
-    """``array('b')`` of ``size`` cells, all -1: published data a message takes as it is."""
-    return array('b', [-1]) * int(size)
-
-
 def _shift_into(src, dst, dx, dy, fill):
     """Write ``src`` moved by ``(dx, dy)`` cells into ``dst``: ``dst[y, x] = src[y+dy, x+dx]``."""
     height, width = src.shape
@@ -377,20 +274,3 @@ def _shift_into(src, dst, dx, dy, fill):
     dst[y1:] = fill
     dst[y0:y1, :x0] = fill
     dst[y0:y1, x1:] = fill
-
-
-def _is_integer(value):
-    """Whether ``value`` is a finite number with an integer value (not NaN or inf)."""
-    try:
-        return math.isfinite(float(value)) and int(value) == value
-    except (TypeError, ValueError):
-        return False
-
-
-def _sigmoid(log_odds, out):
-    """Write ``1 / (1 + exp(-x))`` of float32 ``log_odds``, computed in float64, into ``out``."""
-    np.negative(log_odds, out=out)
-    np.exp(out, out=out)
-    out += 1.0
-    np.divide(1.0, out, out=out)
-    return out

@@ -5,7 +5,7 @@ import math
 
 from geometry_msgs.msg import Pose
 from nav_msgs.msg import OccupancyGrid
-from occgrid_ism.transforms import normalize_quaternion, Transform
+from occgrid_ism.geometry.transforms import normalize_quaternion, Transform
 
 __all__ = ['pose_xyyaw', 'planar_pose', 'pose_msg', 'stamp_ns', 'transform_parts',
            'occupancy_grid_msg']

@@ -12,17 +12,14 @@ wherever the map says -1). :func:`robot_map_summary` adds what a robot's bring-u
 found near the mapped free space, and the driven path free.
 """
 
-import argparse
-import json
 import math
-import sys
 
 import numpy as np
-from occgrid_ism.map_io import FREE_THRESH, OCCUPIED_THRESH
+from occgrid_ism.grid.map_files import FREE_THRESH, OCCUPIED_THRESH
 from scipy.stats import rankdata
 
 __all__ = ['roc_auc', 'map_quality', 'target_errors', 'navigation_metrics', 'near_cells',
-           'robot_map_summary', 'Nav2RangeBaseline', 'main', 'OCCUPIED_THRESH', 'FREE_THRESH']
+           'robot_map_summary', 'Nav2RangeBaseline', 'OCCUPIED_THRESH', 'FREE_THRESH']
 
 OCCUPIED_P = 0.65
 
@@ -139,7 +136,7 @@ def navigation_metrics(probability, known, truth_occupied, truth_free, scored=No
         The cells to score (for example those some reading saw); default every cell.
     occupied_thresh, free_thresh : float
         The saved map's YAML thresholds, ``0 <= free_thresh <= occupied_thresh <= 1``; by
-        default those :mod:`occgrid_ism.map_io` writes.
+        default those :mod:`occgrid_ism.grid.map_files` writes.
 
     Returns
     -------
@@ -297,25 +294,3 @@ class Nav2RangeBaseline:
         """Occupancy probability, shape (height, width)."""
         p = 1.0 / (1.0 + np.exp(-self.log_odds))
         return p.reshape(self.spec.height, self.spec.width)
-
-
-def main(argv=None):
-    """Evaluate a saved map (nav2 YAML + PGM is trinary; use the probability .npy if given)."""
-    from occgrid_ism.grid import GridSpec
-    from occgrid_ism.map_io import load_map
-    from occgrid_ism.scene import load_scene
-    parser = argparse.ArgumentParser(description='Map quality of a saved map against a scene.')
-    parser.add_argument('map_yaml')
-    parser.add_argument('scene')
-    args = parser.parse_args(argv)
-    meta, image = load_map(args.map_yaml)
-    spec = GridSpec(meta['resolution'], image.shape[1], image.shape[0], meta['origin'][0],
-                    meta['origin'][1])
-    probability = np.where(image == 0, 1.0, np.where(image == 254, 0.0, 0.5))
-    observed = image != 205
-    scene = load_scene(args.scene)
-    quality = map_quality(probability, observed, scene.occupancy(spec))
-    quality['target_errors_m'] = target_errors(probability, spec, scene)
-    json.dump(quality, sys.stdout, indent=2)
-    print()
-    return 0

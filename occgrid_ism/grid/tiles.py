@@ -4,7 +4,7 @@ A log-odds grid stored in square tiles allocated on first touch, that can grow b
 Memory follows the explored area, not the map's bounding box: a corridor loop through a
 200 m x 200 m building at 5 cm touches a few percent of its 16 M cells, and only the tiles those
 cells fall in hold log-odds (4 bytes a cell) and observed marks (1 byte). The fusion is that of
-:class:`~occgrid_ism.grid.LogOddsGrid` (independent-ISM log-odds, clamped), value for value.
+:class:`~occgrid_ism.grid.dense.LogOddsGrid` (independent-ISM log-odds, clamped), value for value.
 
 Layout
 ------
@@ -23,8 +23,8 @@ changed since the last publish.
 """
 
 import numpy as np
-from occgrid_ism.grid import (_sigmoid, _unknown_data, CHUNK_CELLS, GridSpec, logit,
-                              occupancy_values)
+from occgrid_ism.grid.cells import (CHUNK_CELLS, GridSpec, logit, occupancy_values, sigmoid,
+                                    unknown_data)
 
 __all__ = ['TiledLogOddsGrid', 'TILE_SIZES']
 
@@ -39,7 +39,7 @@ class TiledLogOddsGrid:
     """
     Persistent log-odds map (float32) with an observed mask, in tiles allocated on first touch.
 
-    It answers what :class:`~occgrid_ism.grid.LogOddsGrid` answers (``update``, ``reset``,
+    It answers what :class:`~occgrid_ism.grid.dense.LogOddsGrid` answers (``update``, ``reset``,
     ``occupancy_data``, ``known``, ``probability``, ``published_data``), with flat indices
     ``gy * stride + gx`` (see the module docstring); :meth:`dense_log_odds` and
     :meth:`dense_observed` give the whole map as arrays of ``width * height`` cells, row by row.
@@ -279,7 +279,7 @@ class TiledLogOddsGrid:
         for lo in range(0, self.tiles, 1 << 12):      # bounded temporaries
             self._point_runs(used[lo:lo + (1 << 12)])
         if old_cache is not None:
-            self._cache = _unknown_data(self.spec.size)
+            self._cache = unknown_data(self.spec.size)
             self._cache_np = np.frombuffer(self._cache, dtype=np.int8)
             view = self._cache_np.reshape(self.spec.height, self.spec.width)
             view[down * t:down * t + old_spec.height, left * t:left * t + old_spec.width] = \
@@ -326,7 +326,7 @@ class TiledLogOddsGrid:
         tiles never touched are -1 and never converted.
         """
         if self._cache is None:
-            self._cache = _unknown_data(self.spec.size)
+            self._cache = unknown_data(self.spec.size)
             self._cache_np = np.frombuffer(self._cache, dtype=np.int8)
             self._changed[:self.tiles] = True
         slots = np.flatnonzero(self._changed[:self.tiles])
@@ -363,7 +363,7 @@ class TiledLogOddsGrid:
 
     def probability(self):
         """Occupancy probability of every cell (0.5 where never seen), shape (height, width)."""
-        p = self._dense(self._log_odds, 0.5, lambda v: _sigmoid(v, out=np.empty(v.shape)),
+        p = self._dense(self._log_odds, 0.5, lambda v: sigmoid(v, out=np.empty(v.shape)),
                         np.float64)
         return p.reshape(self.spec.height, self.spec.width)
 

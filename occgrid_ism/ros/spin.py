@@ -2,7 +2,7 @@
 
 import signal
 
-from occgrid_ism.nodes.parameters import ParameterError
+from occgrid_ism.ros.parameters import ParameterError
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions

@@ -10,8 +10,8 @@ bag mapper feed them messages.
 from collections import deque
 import math
 
-from occgrid_ism.nodes.conversions import planar_pose, stamp_ns
-from occgrid_ism.transforms import TransformBuffer, TransformError
+from occgrid_ism.geometry.transforms import TransformBuffer, TransformError
+from occgrid_ism.ros.conversions import planar_pose, stamp_ns
 
 __all__ = ['WAIT', 'StaticPose', 'StampedPoses', 'TfPoses', 'pose_of_message',
            'ROBOT_POSE_TYPES']

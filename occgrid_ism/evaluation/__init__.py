@@ -1,0 +1,1 @@
+"""Map quality against ground truth, navigation metrics, the nav2 baseline, map pictures."""

@@ -1,0 +1,1 @@
+"""Planar poses and the transform buffer (TF without tf2_ros)."""

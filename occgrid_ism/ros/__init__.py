@@ -1,0 +1,1 @@
+"""The ROS layer: message conversions, QoS, parameters, pose sources and the per-reading path."""

@@ -1,0 +1,182 @@
+"""
+ROS 2 parameter files read without a node: the sections that apply to a node, flattened.
+
+The rules are rcl's: a section key names a node by its fully qualified name, with ``*`` for one
+name token (or part of one) and ``**`` for any number of tokens; a key without a leading slash is
+absolute. :class:`FileParameters` then checks the values as rclpy's declarations would, so a
+parameter file read offline (``map_from_bag``) is refused where the node would refuse it.
+"""
+
+import re
+
+from occgrid_ism.ros.parameters import ParameterError
+from rclpy.parameter import Parameter
+import yaml
+
+__all__ = ['load_parameters', 'section_matches', 'FileParameters', 'flatten_parameters',
+           'ParameterFileError', 'NODE_PARAMETERS']
+
+#: Parameters every rclpy node declares, which a mapper's parameter file may set.
+NODE_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+class ParameterFileError(Exception):
+    """A parameter file that cannot be read or is not YAML; the message names it."""
+
+
+def _one_line(exc):
+    text = ' '.join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def _join(namespace, node):
+    return f'{namespace.rstrip("/")}/{node}'
+
+
+def section_matches(key, fqn):
+    """
+    Whether parameter-file section ``key`` applies to the node ``fqn`` (``/ns/name``).
+
+    As rcl: a key without a leading slash is absolute (``ism_mapper`` is ``/ism_mapper``),
+    ``*`` stands for one name token or part of one, ``**`` for any number of tokens.
+    """
+    pattern = ''
+    for token in key.strip('/').split('/'):
+        if token == '**':
+            pattern += '(/[^/]+)*'
+        else:
+            pattern += '/' + re.escape(token).replace(r'\*', '[^/]*')
+    return re.fullmatch(pattern, fqn) is not None
+
+
+def load_parameters(files, overrides=(), node='ism_mapper', namespace='/'):
+    """
+    Return the flat parameters of one node from ROS 2 parameter files and overrides.
+
+    Parameters
+    ----------
+    files : list of str
+        Parameter files, applied in order; in each, every section naming the node (its name,
+        ``/ns/name``, or a wildcard such as ``/**``) applies in the order of the file.
+    overrides : list of str
+        ``NAME:=VALUE`` (VALUE in YAML, as ``-p`` of ``--ros-args``), applied after the files.
+    node, namespace : str
+        The node whose sections apply.
+
+    Returns
+    -------
+    dict
+        ``{dotted name: value}``.
+
+    Raises
+    ------
+    ParameterFileError
+        For a file that cannot be read or is not YAML.
+    ParameterError
+        For a file without a section of the node, or a malformed override.
+
+    """
+    fqn = _join(namespace, node)
+    values = {}
+    sections = []
+    matched = False
+    for path in files:
+        try:
+            with open(path) as f:
+                content = yaml.safe_load(f)
+        except OSError as exc:
+            raise ParameterFileError(f'parameter file {path}: cannot be read ({exc.strerror})') \
+                from None
+        except yaml.YAMLError as exc:
+            raise ParameterFileError(f'parameter file {path}: not valid YAML ({_one_line(exc)})') \
+                from None
+        if content is None:
+            content = {}
+        if not isinstance(content, dict):
+            raise ParameterError(f'parameter file {path}: expected node names, each with '
+                                 'ros__parameters')
+        for key, section in content.items():
+            sections.append(str(key))
+            if not section_matches(str(key), fqn):
+                continue
+            parameters = section.get('ros__parameters') if isinstance(section, dict) else None
+            if not isinstance(parameters, dict):
+                raise ParameterError(f'parameter file {path}: section {key!r} has no '
+                                     'ros__parameters mapping')
+            matched = True
+            values.update(flatten_parameters(parameters))
+    if files and not matched:
+        raise ParameterError(f'parameter file(s) {", ".join(files)}: no section for node {fqn} '
+                             f'(sections: {", ".join(sections) or "none"}); see --node')
+    for item in overrides:
+        name, sep, text = item.partition(':=')
+        try:
+            value = yaml.safe_load(text) if sep and name else None
+        except yaml.YAMLError:
+            value = None
+        if value is None:
+            raise ParameterError(f'parameter override {item!r}: expected NAME:=VALUE')
+        values[name] = value
+    return values
+
+
+class FileParameters:
+    """
+    A ``declare`` over the parameters of one node in a ROS 2 parameter file.
+
+    It applies what rclpy's declaration does for the mapper's parameters: the default for a
+    missing one, the type of the default (an integer is accepted for a float), and the
+    declared range; unknown parameters are refused, so a typo does not pass silently.
+
+    Parameters
+    ----------
+    values : dict
+        The node's ``ros__parameters``, nested as in the file.
+
+    """
+
+    def __init__(self, values):
+        self.values = dict(flatten_parameters(values or {}))
+        self.declared = set()
+
+    def __call__(self, name, default, description, lo=None, hi=None):
+        """Return the value of ``name`` (or ``default``), checked like a declaration."""
+        self.declared.add(name)
+        if name not in self.values:
+            return None if isinstance(default, Parameter.Type) else default
+        value = self.values[name]
+        if isinstance(default, Parameter.Type):      # a typed declaration without a default
+            ok = isinstance(value, list) and all(isinstance(v, str) for v in value)
+        elif isinstance(default, bool) or isinstance(value, bool):
+            ok = isinstance(value, bool) and isinstance(default, bool)
+        elif isinstance(default, float):
+            ok = isinstance(value, (int, float))
+            value = float(value) if ok else value
+        elif isinstance(default, int):
+            ok = isinstance(value, int)
+        elif isinstance(default, str):
+            ok = isinstance(value, str)
+        else:
+            ok = isinstance(value, list) and all(
+                isinstance(v, type(default[0])) or (isinstance(default[0], float) and
+                                                    isinstance(v, int)) for v in value)
+            value = [float(v) for v in value] if ok and isinstance(default[0], float) else value
+        if not ok:
+            raise ParameterError(f'parameter {name!r} is {value!r}; allowed: a value of the '
+                                 f'type of {default!r}')
+        if lo is not None and not lo <= value <= hi:
+            raise ParameterError(f'parameter {name!r} is {value!r}; allowed: [{lo}, {hi}]')
+        return value
+
+    def unknown(self):
+        """Return the names in the file that no declaration asked for."""
+        return sorted(set(self.values) - self.declared)
+
+
+def flatten_parameters(values, prefix=''):
+    """Yield ``(dotted name, value)`` of nested ``ros__parameters`` (``sensors.a.topic``)."""
+    for key, value in values.items():
+        if isinstance(value, dict):
+            yield from flatten_parameters(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}', value
