@@ -60,7 +60,7 @@ if [ "$robot" = 1 ]; then
     # The grid covers the scene's bounds, at the resolution of the mapper's parameter file.
     read -r grid_origin grid_width grid_height < <(python3 - "$scene" "$mapper_params" <<'PY'
 import math, sys, yaml
-from occgrid_ism.scene import load_scene
+from occgrid_ism.sim.scene import load_scene
 x0, y0, x1, y1 = load_scene(sys.argv[1]).bounds
 with open(sys.argv[2]) as f:
     res = yaml.safe_load(f)['ism_mapper']['ros__parameters'].get('resolution', 0.02)
