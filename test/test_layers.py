@@ -1,4 +1,4 @@
-"""The layer contract of the package, read from its import graph (every import, nested ones too)."""
+"""The layer contract of the package, read from its import graph (nested imports too)."""
 
 import ast
 import os

@@ -136,7 +136,7 @@ def test_a_rolling_window_follows_the_robot_over_tf():
                 assert spin_until(executor, lambda: h.maps[-1].data.tolist().count(-1) <
                                   80 * 60 - 50)
                 _published_matches(h.maps[-1], big)
-        assert h.mapper.window_shifts == 3
+        assert h.mapper.window.shifts == 3
         # The last window kept the cells of the reading it still covers.
         _published_matches(h.maps[-1], big)
 

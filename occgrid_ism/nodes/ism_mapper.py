@@ -6,16 +6,17 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
-from occgrid_ism.geometry.transforms import TransformError
 from occgrid_ism.grid.map_files import save_grid
 from occgrid_ism.ros.conversions import occupancy_grid_msg
 from occgrid_ism.ros.diagnostics import fusion_status
+from occgrid_ism.ros.inputs import mapper_inputs, TF_TYPE
 from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper, RUNTIME_PARAMETERS
 from occgrid_ism.ros.parameters import declare
 from occgrid_ism.ros.pose_sources import ROBOT_POSE_TYPES
 from occgrid_ism.ros.qos import MAP_QOS, sensor_qos, TF_QOS, TF_STATIC_QOS
 from occgrid_ism.ros.range_fusion import RangeFusion
 from occgrid_ism.ros.spin import run_node
+from occgrid_ism.ros.window import FOLLOW_PERIOD, WindowFollower
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import Range
@@ -25,12 +26,14 @@ from tf2_msgs.msg import TFMessage
 
 __all__ = ['IsmMapper', 'main']
 
-#: Seconds between checks of a rolling window's centre against the robot's position.
-FOLLOW_PERIOD = 0.05
+#: Message classes of the input types (see occgrid_ism.ros.inputs).
+_MESSAGE_CLASSES = {'sensor_msgs/msg/Range': Range, TF_TYPE: TFMessage,
+                    ROBOT_POSE_TYPES['pose_stamped']: PoseStamped,
+                    ROBOT_POSE_TYPES['odometry']: Odometry,
+                    ROBOT_POSE_TYPES['pose_with_covariance_stamped']: PoseWithCovarianceStamped}
 
-#: Message classes of the robot pose types (see ROBOT_POSE_TYPES).
-_ROBOT_POSE_CLASSES = {'pose_stamped': PoseStamped, 'odometry': Odometry,
-                       'pose_with_covariance_stamped': PoseWithCovarianceStamped}
+#: QoS of the input kinds: sensor data (a queue of queue_depth), and tf2_ros's for TF.
+_INPUT_QOS = {'tf': TF_QOS, 'tf_static': TF_STATIC_QOS}
 
 
 class IsmMapper(Node):
@@ -43,24 +46,22 @@ class IsmMapper(Node):
             setattr(self, name, value)
         _, self.mapper = build_mapper(self.config)
         self.fusion = RangeFusion.from_config(self.mapper, self.config, self._log)
+        self.window = WindowFollower(self.fusion, self.config, self._log) \
+            if self.rolling_window else None
         self._published_received = -1
         self._map_publications = 0
-        self.window_shifts = 0
         self.map_pub = self.create_publisher(OccupancyGrid, 'map', MAP_QOS)
         self.received_pub = self.create_publisher(UInt64, '~/readings_received', MAP_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self._subscribe_poses()
-        for sensor in self.sensors:
-            self.create_subscription(Range, sensor.topic,
-                                     lambda msg, s=sensor: self.fusion.on_range(s, msg,
-                                                                                self._now_ns()),
-                                     sensor_qos(self.queue_depth))
+        self._robot_pose_subscribed = False
+        for item in mapper_inputs(self.fusion, self.config, self.window):
+            self._subscribe(item)
         self.create_service(Trigger, '~/save_map', self.on_save_map)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self._periodic = {}
         self._start_timers()
         self.create_timer(0.05, self._expire_pending)
-        if self.rolling_window:
+        if self.window is not None:
             self.create_timer(FOLLOW_PERIOD, self.follow_robot)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._prepare_footprints()
@@ -79,19 +80,12 @@ class IsmMapper(Node):
         return self.mapper.spec
 
     def _layout_text(self):
-        if self.rolling_window:
-            follows = (self.robot_pose_topic if self._follows_pose_topic() else
-                       f'TF frame {self.robot_frame}')
-            return (f'rolling window following {follows}, recentred beyond '
-                    f'{self.recentre_distance} m')
+        if self.window is not None:
+            return self.window.describe()
         if self.storage == 'tiled':
             grows = f', growing up to {self.grow_max_side} cells a side' if self.grow else ''
             return f'{self.tile_size}x{self.tile_size} cell tiles{grows}'
         return 'dense'
-
-    def _follows_pose_topic(self):
-        """Whether a rolling window follows robot_pose_topic (a sensor has a mount), not TF."""
-        return any(s.pose_kind == 'mount' for s in self.sensors)
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -135,49 +129,34 @@ class IsmMapper(Node):
     def _now_ns(self):
         return self.get_clock().now().nanoseconds
 
-    # -- pose inputs --------------------------------------------------------------------------
+    # -- inputs -------------------------------------------------------------------------------
 
-    def _subscribe_poses(self):
-        kinds = {s.pose_kind for s in self.sensors}
-        if 'tf' in kinds or (self.rolling_window and not self._follows_pose_topic()):
-            # Absolute names, as tf2_ros: a mapper in a namespace still hears the robot's TF.
-            self.create_subscription(TFMessage, '/tf', lambda m: self.fusion.on_tf(
-                m, self._now_ns()), TF_QOS)
-            self.create_subscription(TFMessage, '/tf_static', lambda m: self.fusion.on_tf(
-                m, self._now_ns(), static=True), TF_STATIC_QOS)
-        self._robot_pose_subscribed = False
-        for topic in self.fusion.pose_topics:
-            if topic == self.robot_pose_topic and 'mount' in kinds:
-                self._subscribe_robot_pose()
-            else:
-                self._subscribe_pose(topic, PoseStamped)
-
-    def _subscribe_pose(self, topic, msg_type):
-        self.create_subscription(msg_type, topic, lambda m: self.fusion.on_pose(
-            topic, m, self._now_ns()), sensor_qos(self.queue_depth))
-
-    def _subscribe_robot_pose(self):
-        """Subscribe to the robot pose with its type, or detect the type from the graph."""
-        if self.robot_pose_type != 'auto':
-            self._subscribe_pose(self.robot_pose_topic,
-                                 _ROBOT_POSE_CLASSES[self.robot_pose_type])
-            self._robot_pose_subscribed = True
+    def _subscribe(self, item):
+        """Subscribe to one input; a robot pose of several possible types waits for its type."""
+        if len(item.types) > 1:
+            self._robot_pose_input = item
+            self._detect_timer = self.create_timer(0.1, self._detect_robot_pose_type)
+            self._detect_robot_pose_type()
             return
-        self._detect_timer = self.create_timer(0.1, self._detect_robot_pose_type)
-        self._detect_robot_pose_type()
+        self._subscribe_as(item, _MESSAGE_CLASSES[item.types[0]])
+
+    def _subscribe_as(self, item, msg_type):
+        qos = _INPUT_QOS.get(item.kind) or sensor_qos(self.queue_depth)
+        self.create_subscription(msg_type, item.topic,
+                                 lambda msg: item.feed(msg, self._now_ns()), qos)
 
     def _detect_robot_pose_type(self):
         if self._robot_pose_subscribed:
             return
-        resolved = self.resolve_topic_name(self.robot_pose_topic)
+        resolved = self.resolve_topic_name(self._robot_pose_input.topic)
         types = dict(self.get_topic_names_and_types()).get(resolved, [])
-        known = [k for k, name in ROBOT_POSE_TYPES.items() if name in types]
+        known = [name for name in self._robot_pose_input.types if name in types]
         if len(known) != 1:
             return
-        self._subscribe_pose(self.robot_pose_topic, _ROBOT_POSE_CLASSES[known[0]])
+        self._subscribe_as(self._robot_pose_input, _MESSAGE_CLASSES[known[0]])
         self._robot_pose_subscribed = True
         self.destroy_timer(self._detect_timer)
-        self.get_logger().info(f'robot pose on {resolved}: {ROBOT_POSE_TYPES[known[0]]}')
+        self.get_logger().info(f'robot pose on {resolved}: {known[0]}')
 
     def _expire_pending(self):
         if self.fusion.waiting():
@@ -210,40 +189,9 @@ class IsmMapper(Node):
 
     # -- rolling window -----------------------------------------------------------------------
 
-    def robot_position(self):
-        """
-        Return the robot's ``(x, y)`` in ``frame_id`` now, or None while it is not known.
-
-        From the newest pose on ``robot_pose_topic`` when a sensor has a mount, else from TF:
-        ``robot_frame`` at the latest time its transforms have in common.
-        """
-        if self._follows_pose_topic():
-            poses = self.fusion.pose_topics.get(self.robot_pose_topic)
-            if poses is None or not poses.poses:
-                return None
-            x, y, _ = poses.poses[-1][1]
-            return x, y
-        try:
-            transform = self.fusion.tf.buffer.lookup(self.frame_id, self.robot_frame, 0)
-        except (TransformError, ValueError):
-            return None
-        x, y, _, _ = transform.planar()
-        return x, y
-
     def follow_robot(self):
         """Timer: recentre a rolling window on the robot when it moved far enough."""
-        position = self.robot_position()
-        if position is None:
-            return
-        try:
-            shifted = self.mapper.follow(position[0], position[1], self.recentre_distance)
-        except ValueError as exc:                  # a non-finite pose: never a map change
-            self.get_logger().warning(f'rolling window not moved: {exc}',
-                                      throttle_duration_sec=5.0)
-            return
-        if shifted != (0, 0):
-            self.window_shifts += 1
-            self.fusion.dirty = True
+        self.window.follow()
 
     # -- map output ---------------------------------------------------------------------------
 
@@ -254,8 +202,8 @@ class IsmMapper(Node):
         The message takes the grid's publish cache as its data, without a copy: only the cells
         changed since the last publish are converted (``LogOddsGrid.published_data``).
         """
-        if self.rolling_window:
-            self.follow_robot()
+        if self.window is not None:
+            self.window.follow()
         msg = occupancy_grid_msg(self.spec, self.mapper.grid.published_data(),
                                  self.get_clock().now().to_msg())
         self.map_pub.publish(msg)
@@ -328,8 +276,9 @@ class IsmMapper(Node):
         values = {'map_width': spec.width, 'map_height': spec.height,
                   'map_origin_x': spec.origin_x, 'map_origin_y': spec.origin_y,
                   'map_converted_cells': self.mapper.grid.converted_cells}
-        if self.rolling_window:
-            values['window_shifts'] = self.window_shifts
+        if self.window is not None:
+            values['window_shifts'] = self.window.shifts
+            values['window_positions_refused'] = self.window.refused
         if self.storage == 'tiled':
             values['map_tiles'] = self.mapper.grid.tiles
         return values

@@ -76,6 +76,10 @@ class StampedPoses:
         """Stamp of the newest pose, or None."""
         return self.poses[-1][0] if self.poses else None
 
+    def latest(self):
+        """Return the newest pose ``(x, y, yaw)``, or None."""
+        return self.poses[-1][1] if self.poses else None
+
     def pose_at(self, stamp, frame_id='', final=False):
         """
         Return the pose for a reading at ``stamp``, :data:`WAIT`, or ``'no_pose'``.

@@ -22,19 +22,17 @@ import sys
 import time
 
 from occgrid_ism.grid.map_files import save_grid
+from occgrid_ism.ros.inputs import mapper_inputs
 from occgrid_ism.ros.mapper_config import build_mapper, read_config
 from occgrid_ism.ros.parameter_files import load_parameters, ParameterFileError
 from occgrid_ism.ros.parameters import ParameterError
-from occgrid_ism.ros.pose_sources import pose_of_message, ROBOT_POSE_TYPES
+from occgrid_ism.ros.pose_sources import pose_of_message
 from occgrid_ism.ros.range_fusion import RangeFusion
+from occgrid_ism.ros.window import WindowFollower
 from rclpy.expand_topic_name import expand_topic_name
 
 __all__ = ['BagInputError', 'load_parameters', 'read_config', 'TopicNames', 'map_bag',
            'save_outputs', 'summary', 'main']
-
-RANGE_TYPE = 'sensor_msgs/msg/Range'
-POSE_STAMPED_TYPE = ROBOT_POSE_TYPES['pose_stamped']
-TF_TYPE = 'tf2_msgs/msg/TFMessage'
 
 #: Time past the bag's last log time of the final expiry: beyond any wait (the pose and
 #: transform tolerances are at most 10 s), so every reading still waiting gets its last try.
@@ -110,48 +108,31 @@ def _require(bag_types, topic, wanted, who):
     return types
 
 
-def _routes(bag_types, config, fusion, names):
+def _routes(bag_types, config, fusion, names, window=None):
     """
     Map each topic the node would subscribe to onto the fusion inputs its messages feed.
 
-    The same choices as the node's subscriptions: every sensor's Range topic; each pose topic
-    (PoseStamped; the robot pose, for mounted sensors, of its given type or of the one type the
-    bag carries); ``/tf`` and ``/tf_static`` when a sensor takes its pose from TF.
+    The node's own input table (:func:`~occgrid_ism.ros.inputs.mapper_inputs`): every sensor's
+    Range topic; each pose topic (PoseStamped; the robot pose, for mounted sensors, of its given
+    type or of the one type the bag carries); ``/tf`` and ``/tf_static`` when a sensor or the
+    rolling window takes poses from TF (the bag needs at least one of the two).
     """
     routes = {}
-    for sensor in fusion.sensors:
-        topic = names.resolve(sensor.topic)
-        _require(bag_types, topic, [RANGE_TYPE], f'sensor {sensor.name}')
-        routes.setdefault(topic, []).append(
-            lambda msg, now, s=sensor: fusion.on_range(s, msg, now))
-    kinds = {s.pose_kind for s in fusion.sensors}
-    for key in fusion.pose_topics:
-        topic = names.resolve(key)
-        if key == config.robot_pose_topic and 'mount' in kinds:
-            auto = config.robot_pose_type == 'auto'
-            wanted = list(ROBOT_POSE_TYPES.values()) if auto else \
-                [ROBOT_POSE_TYPES[config.robot_pose_type]]
-            types = _require(bag_types, topic, wanted, 'robot pose (robot_pose_topic)')
-            if len(types) > 1:
-                raise BagInputError(f'robot pose (robot_pose_topic): topic {topic} carries '
-                                    f'{", ".join(sorted(types))}; set robot_pose_type')
-        else:
-            users = [s.name for s in fusion.sensors if s.source == key]
-            _require(bag_types, topic, [POSE_STAMPED_TYPE],
-                     f'pose_topic of sensor {", ".join(users)}')
-        routes.setdefault(topic, []).append(lambda msg, now, k=key: fusion.on_pose(k, msg, now))
-    if 'tf' in kinds:
-        tf_topics = {names.resolve('/tf'): False, names.resolve('/tf_static'): True}
-        present = {t: static for t, static in tf_topics.items() if t in bag_types}
-        if not present:
-            users = [s.name for s in fusion.sensors if s.pose_kind == 'tf']
-            raise BagInputError(f'sensor {", ".join(users)} takes its pose from TF, but the bag '
-                                f'has neither {" nor ".join(tf_topics)} (its topics: '
-                                f'{_listing(bag_types)})')
-        for topic, static in present.items():
-            _require(bag_types, topic, [TF_TYPE], 'TF')
-            routes.setdefault(topic, []).append(
-                lambda msg, now, st=static: fusion.on_tf(msg, now, static=st))
+    inputs = mapper_inputs(fusion, config, window)
+    tf_inputs = [i for i in inputs if i.kind in ('tf', 'tf_static')]
+    if tf_inputs and not any(names.resolve(i.topic) in bag_types for i in tf_inputs):
+        raise BagInputError(f'{tf_inputs[0].needed_by} takes poses from TF, but the bag has '
+                            f'neither {" nor ".join(names.resolve(i.topic) for i in tf_inputs)}'
+                            f' (its topics: {_listing(bag_types)})')
+    for item in inputs:
+        topic = names.resolve(item.topic)
+        if item in tf_inputs and topic not in bag_types:
+            continue
+        types = _require(bag_types, topic, list(item.types), item.needed_by)
+        if len(types) > 1:
+            raise BagInputError(f'{item.needed_by}: topic {topic} carries '
+                                f'{", ".join(sorted(types))}; set robot_pose_type')
+        routes.setdefault(topic, []).append(item.feed)
     return routes
 
 
@@ -234,8 +215,9 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
     """
     from types import SimpleNamespace
     names = names or TopicNames()
-    spec, mapper = build_mapper(config)
+    _, mapper = build_mapper(config)
     fusion = RangeFusion.from_config(mapper, config, log)
+    window = WindowFollower(fusion, config, log) if config.rolling_window else None
     reader = _open_bag(path)
     start = time.perf_counter()
     messages = {}
@@ -244,7 +226,7 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
         bag_types = {}
         for connection in reader.connections:
             bag_types.setdefault(connection.topic, set()).add(connection.msgtype)
-        routes = _routes(bag_types, config, fusion, names)
+        routes = _routes(bag_types, config, fusion, names, window)
         connections = [c for c in reader.connections if c.topic in routes]
         tf_sensors = {names.resolve(s.topic): s.name for s in config.sensors
                       if s.pose_kind == 'tf' and not s.source}
@@ -255,6 +237,8 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
             for connection, log_time, raw in _messages(reader, connections, path):
                 if last is not None and log_time > last and fusion.waiting():
                     fusion.expire(log_time)
+                if window is not None:
+                    window.tick(log_time)
                 last = log_time if last is None else max(last, log_time)
                 try:
                     msg = reader.deserialize(raw, connection.msgtype)
@@ -272,12 +256,14 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
                 bar.update()
         if last is not None:
             fusion.expire(last + FINAL_WAIT_NS)
+        if window is not None:
+            window.follow()                      # as the node does before its last publish
     finally:
         reader.close()
     for sensor in config.sensors:
         if sensor.pose_kind == 'tf' and sensor.source:
             frames[sensor.name].add(sensor.source)
-    return SimpleNamespace(spec=spec, mapper=mapper, fusion=fusion, messages=messages,
+    return SimpleNamespace(spec=mapper.spec, mapper=mapper, fusion=fusion, messages=messages,
                            seconds=time.perf_counter() - start, frames=frames,
                            path=_planar_path(robot_path))
 
