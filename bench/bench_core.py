@@ -37,8 +37,9 @@ RATE_HZ = 100.0
 SPEED = 0.5
 #: Readings before a moving sensor is timed: 4 s of the trajectory.
 WARM_UP = 400
-#: Bytes a disc cell took before issue 17 (float64 extents and bearings twice, int64 offsets).
-BYTES_A_CELL_BEFORE = 56
+#: Bytes a disc cell takes in a layout of float64 extents and bearings twice and int64 offsets,
+#: the baseline the disc's compact tables are compared with.
+BYTES_A_CELL_WIDE = 56
 
 
 def rate(fn, seconds, warm_up=1, windows=1):
@@ -147,10 +148,10 @@ def _discs():
         disc = FootprintDisc(0.02, (0.5, 0.5), 0.05, r_max)
         built = time.perf_counter() - start
         disc.flat_cells(np.arange(1), 800)
-        before = BYTES_A_CELL_BEFORE * len(disc)
+        wide = BYTES_A_CELL_WIDE * len(disc)
         print(f'footprint disc {r_max:g} m at 2 cm ({len(disc)} cells): {disc.nbytes() / 1e6:.1f} '
-              f'MB ({disc.nbytes() / len(disc):.1f} B a cell; {before / 1e6:.1f} MB before), '
-              f'built in {built:.2f} s; a moving sensor needs 4 (position_quantum 0.5)')
+              f'MB ({disc.nbytes() / len(disc):.1f} B a cell; {wide / 1e6:.1f} MB in wide '
+              f'tables), built in {built:.2f} s; a moving sensor needs 4 (position_quantum 0.5)')
 
 
 def _profile(args, rng, yaw_noise):

@@ -3,7 +3,7 @@ Moving sensors, numpy against numba kernels, in alternating rounds.
 
 python3 bench/bench_moving.py [--range 5] [--kind turning|straight] [--rounds 4]
 
-The issue-17 goals are ratios: moving sectoral B = 3 against the floor (one add over the same
+The goals are ratios: moving sectoral B = 3 against the floor (one add over the same
 number of cells), moving exact against moving sectoral. On a shared machine a single timing can
 be off by half, so every configuration (numpy or numba kernels, sectoral or exact) is timed in
 ``--rounds`` rounds that alternate with the others and with the floor, each for 0.4 s, and its

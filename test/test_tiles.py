@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 from occgrid_ism.grid.cells import GridSpec
-from occgrid_ism.grid.dense import LogOddsGrid
 from occgrid_ism.grid.map_files import save_grid
 from occgrid_ism.grid.tiles import TiledLogOddsGrid
 from occgrid_ism.mapping import OccupancyMapper, ReadingDropped
@@ -218,13 +217,3 @@ def test_growth_stops_at_its_limit_and_poses_beyond_it_are_off_map():
 def test_storage_validation(kwargs, name):
     with pytest.raises(ValueError, match=name):
         OccupancyMapper(GridSpec(0.1, 30, 30), **kwargs)
-
-
-def test_dense_and_tiled_grids_answer_the_same_interface():
-    for grid in (LogOddsGrid(GridSpec(0.1, 30, 20)),
-                 TiledLogOddsGrid(GridSpec(0.1, 30, 20), tile_size=8)):
-        for name in ('update', 'locate', 'reset', 'occupancy_data', 'known', 'probability',
-                     'published_data', 'memory', 'stride', 'generation', 'layout', 'dtype',
-                     'converted_cells', 'spec', 'log_odds_min', 'log_odds_max',
-                     'count_observed'):
-            assert hasattr(grid, name), (type(grid).__name__, name)

@@ -1,8 +1,8 @@
 """
 Sensor presets from datasheets, and multi-segment devices expanded into single sensors.
 
-Every value carries its source; ``ASSUMED`` marks a value no datasheet could confirm (see
-``SENSORS.md`` of the project notes), chosen as a reasonable default to be overridden.
+Every value carries its source (the datasheet and the figure or table it comes from);
+``ASSUMED`` marks a value no datasheet gives, chosen as a reasonable default to be overridden.
 """
 
 from dataclasses import dataclass, replace
