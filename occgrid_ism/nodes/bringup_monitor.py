@@ -12,7 +12,7 @@ from occgrid_ism.evaluation.metrics import map_quality, robot_map_summary, targe
 from occgrid_ism.evaluation.render import render_map
 from occgrid_ism.grid.cells import GridSpec
 from occgrid_ism.ros.conversions import pose_xyyaw
-from occgrid_ism.ros.parameters import declare, ParameterError
+from occgrid_ism.ros.parameters import ParameterError, startup_declare
 from occgrid_ism.ros.qos import MAP_QOS
 from occgrid_ism.ros.spin import run_node
 from occgrid_ism.sim.scene import default_scene_file, load_scene, scene_file
@@ -31,7 +31,7 @@ class BringupMonitor(Node):
 
     def __init__(self, **kwargs):
         super().__init__('bringup_monitor', **kwargs)
-        d = self._declare
+        d = startup_declare(self)
         self.mode = d('mode', 'sweep', f'What the bring-up runs, one of {MODES}')
         if self.mode not in MODES:
             raise ParameterError(f"parameter 'mode' is {self.mode!r}; allowed: {MODES}")
@@ -61,9 +61,6 @@ class BringupMonitor(Node):
         self.create_subscription(OccupancyGrid, 'map', self.on_map, MAP_QOS)
         self._start = self._last_report = time.monotonic()
         self._progress = (0, self._start)            # mapper's count, and when it last moved
-
-    def _declare(self, name, default, description, lo=None, hi=None):
-        return declare(self, name, default, description, lo, hi, read_only=True)
 
     def on_map(self, msg):
         self.map = msg

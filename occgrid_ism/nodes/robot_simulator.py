@@ -1,6 +1,5 @@
 """robot_simulator: a mobile base with a ring of range sensors, publishing what a robot does."""
 
-import math
 import re
 import sys
 import time
@@ -9,10 +8,11 @@ from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
 from occgrid_ism.grid.cells import GridSpec
-from occgrid_ism.model.presets import MODEL_FIELDS, PRESETS
-from occgrid_ism.ros.conversions import occupancy_grid_msg, pose_msg
-from occgrid_ism.ros.parameters import declare, ParameterError
+from occgrid_ism.model.presets import PRESETS
+from occgrid_ism.ros.conversions import occupancy_grid_msg, pose_msg, range_msg
+from occgrid_ism.ros.parameters import ParameterError, startup_declare
 from occgrid_ism.ros.qos import MAP_QOS, TF_QOS, TF_STATIC_QOS
+from occgrid_ism.ros.sensor_setup import declare_model_overrides
 from occgrid_ism.ros.spin import run_node
 from occgrid_ism.sim.robot import (BasePose, OdometryDrift, PathFollower, ring_from_description,
                                    Robot, uniform_ring)
@@ -43,7 +43,7 @@ class RobotSimulator(Node):
 
     def __init__(self, **kwargs):
         super().__init__('robot_simulator', **kwargs)
-        d = self._declare
+        d = self._declare = startup_declare(self)
         scene_path = d('scene_file', '', 'Scene YAML with a robot section; empty = the '
                        'packaged apartment')
         prefix = d('frame_prefix', '', "Prefix of the robot's frames, e.g. 'robot1/'")
@@ -144,7 +144,7 @@ class RobotSimulator(Node):
         self.next_hold = 0.0
         self.done_wall = None           # time.monotonic() when the path ended
 
-        self.range_pubs, self.templates = {}, {}
+        self.range_pubs, self.frames = {}, {}
         self.models = {sensor.name: sensor.model for sensor in self.ring}
         for sensor in self.ring:
             segments = len(sensor.offsets)
@@ -152,13 +152,7 @@ class RobotSimulator(Node):
                 topic = f'{sensor.name}/range' + (f'/segment_{segment}' if segments > 1 else '')
                 self.range_pubs[sensor.name, segment] = self.create_publisher(
                     Range, topic, qos_profile_sensor_data)
-            msg = Range()
-            msg.header.frame_id = prefix + sensor.name
-            msg.radiation_type = sensor.device.radiation_type
-            msg.field_of_view = float(sensor.model.fov)
-            msg.min_range = float(sensor.model.r_min)
-            msg.max_range = float(sensor.model.r_max)
-            self.templates[sensor.name] = msg
+            self.frames[sensor.name] = (prefix + sensor.name, sensor.device.radiation_type)
         self.tf_pub = self.create_publisher(TFMessage, '/tf', TF_QOS)
         self.tf_static_pub = self.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
         self.odom_pub = self.create_publisher(Odometry, 'odom', 10)
@@ -182,10 +176,6 @@ class RobotSimulator(Node):
             f'waypoints{" (loop)" if path.loop else ""}, path {follower.duration:.1f} s '
             f'simulated ({wall:.1f} s at time_scale {self.time_scale:g}), frames '
             f'{self.map_frame} -> {self.odom_frame} -> {self.base_frame}')
-
-    def _declare(self, name, default, description, lo=None, hi=None):
-        # Read at start-up only: a change while running is refused, never accepted and ignored.
-        return declare(self, name, default, description, lo, hi, read_only=True)
 
     def _path(self, waypoints, loop, speed, turn_rate):
         """Return the scene's robot path with the parameters' overrides."""
@@ -216,11 +206,7 @@ class RobotSimulator(Node):
             'phase': self._declare(p + 'phase', 0.0, 'Time of the first firing, s, in '
                                    '[0, 1 / rate)', 0.0, 100.0),
         }
-        for field in MODEL_FIELDS:
-            value = self._declare(p + field, math.nan, f'Override of the preset {field}; NaN '
-                                  'keeps it')
-            if not math.isnan(value):
-                description[field] = value
+        description.update(declare_model_overrides(self._declare, p))
         return description
 
     def _stamp(self, t):
@@ -272,17 +258,10 @@ class RobotSimulator(Node):
         self.odom_pub.publish(odom)
 
     def _publish_reading(self, reading):
-        template = self.templates[reading.sensor]
-        msg = Range()
-        msg.header.stamp = self._stamp(reading.stamp)
-        msg.header.frame_id = template.header.frame_id
-        msg.radiation_type = template.radiation_type
-        msg.field_of_view = template.field_of_view
-        msg.min_range, msg.max_range = template.min_range, template.max_range
-        sigma = self.models[reading.sensor].sigma(min(reading.z, template.max_range))
-        msg.variance = float(sigma) ** 2
-        msg.range = float(reading.z)
-        self.range_pubs[reading.sensor, reading.segment].publish(msg)
+        frame_id, radiation_type = self.frames[reading.sensor]
+        self.range_pubs[reading.sensor, reading.segment].publish(range_msg(
+            self.models[reading.sensor], reading.z, self._stamp(reading.stamp), frame_id,
+            radiation_type))
         self.sent += 1
 
 

@@ -7,13 +7,14 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 import numpy as np
 from occgrid_ism.grid.cells import GridSpec
-from occgrid_ism.model.presets import MODEL_FIELDS, preset, PRESETS, segment_yaws
-from occgrid_ism.ros.conversions import occupancy_grid_msg, pose_msg
-from occgrid_ism.ros.parameters import declare, ParameterError
+from occgrid_ism.model.presets import preset, PRESETS, segment_yaws
+from occgrid_ism.ros.conversions import occupancy_grid_msg, pose_msg, range_msg
+from occgrid_ism.ros.parameters import ParameterError, startup_declare
 from occgrid_ism.ros.qos import MAP_QOS
+from occgrid_ism.ros.sensor_setup import declare_model_overrides
 from occgrid_ism.ros.spin import run_node
 from occgrid_ism.sim.scene import default_scene_file, load_scene, SceneError
-from occgrid_ism.sim.simulator import sample_reading
+from occgrid_ism.sim.simulator import reported_range, sample_reading
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Range
@@ -39,15 +40,11 @@ class ScanSimulator(Node):
 
     def __init__(self, **kwargs):
         super().__init__('scan_simulator', **kwargs)
-        d = self._declare
+        d = startup_declare(self)
         scene_file = d('scene_file', '', 'Scene YAML; empty = the packaged demo scene')
         self.frame_id = d('frame_id', 'map', 'Frame of the scene and the poses')
         preset_name = d('preset', 'paper', f'Sensor preset, one of {sorted(PRESETS)}')
-        overrides = {}
-        for field in MODEL_FIELDS:
-            value = d(field, math.nan, f'Override of the preset {field}; NaN keeps it')
-            if not math.isnan(value):
-                overrides[field] = value
+        overrides = declare_model_overrides(d)
         self.pose = list(d('pose', [0.0, 0.0, math.pi / 2], 'Start x, y, yaw of the sensor'))
         self.yaw_step = math.radians(d('yaw_step_deg', -1.0,
                                        'Yaw change per acquisition, degrees (negative = '
@@ -105,10 +102,6 @@ class ScanSimulator(Node):
                                f'{self.steps} steps of {math.degrees(self.yaw_step):+.2f} deg, '
                                f'{self.pattern}, {self.rate} Hz')
 
-    def _declare(self, name, default, description, lo=None, hi=None):
-        # Read at start-up only: a change while running is refused, never accepted and ignored.
-        return declare(self, name, default, description, lo, hi, read_only=True)
-
     def acquire(self):
         """Timer: one acquisition (every segment), then turn the sensor."""
         if self.wait_for_subscribers and self.k == 0 and not self.done:
@@ -133,19 +126,11 @@ class ScanSimulator(Node):
         pose.pose = pose_msg(self.pose[0], self.pose[1], yaw)
         self.pose_pub.publish(pose)
         for pub, offset in zip(self.range_pubs, self.offsets):
-            z, _, _, _ = sample_reading(self.scene, self.model,
-                                        (self.pose[0], self.pose[1], yaw + offset), self.rng,
-                                        self.ring_width, self.miss_as_inf)
-            msg = Range()
-            msg.header.stamp = stamp
-            msg.header.frame_id = 'scanner'
-            msg.radiation_type = self.device.radiation_type
-            msg.field_of_view = float(self.model.fov)
-            msg.min_range = float(self.model.r_min)
-            msg.max_range = float(self.model.r_max)
-            msg.variance = float(self.model.sigma(min(z, self.model.r_max)) ** 2)
-            msg.range = float(min(z, self.model.r_max)) if math.isfinite(z) else z
-            pub.publish(msg)
+            z, detected, _, _ = sample_reading(self.scene, self.model,
+                                               (self.pose[0], self.pose[1], yaw + offset),
+                                               self.rng, self.ring_width, self.miss_as_inf)
+            pub.publish(range_msg(self.model, reported_range(self.model, z, detected), stamp,
+                                  'scanner', self.device.radiation_type))
             self.sent += 1
         self.k += 1
 

@@ -6,8 +6,9 @@ import math
 from geometry_msgs.msg import Pose
 from nav_msgs.msg import OccupancyGrid
 from occgrid_ism.geometry.transforms import normalize_quaternion, Transform
+from sensor_msgs.msg import Range
 
-__all__ = ['pose_xyyaw', 'planar_pose', 'pose_msg', 'stamp_ns', 'transform_parts',
+__all__ = ['pose_xyyaw', 'planar_pose', 'pose_msg', 'range_msg', 'stamp_ns', 'transform_parts',
            'occupancy_grid_msg']
 
 
@@ -71,4 +72,24 @@ def occupancy_grid_msg(spec, data, stamp):
     values = array('b')
     values.frombytes(memoryview(data).cast('B'))     # no intermediate copy of the map
     msg.data = values
+    return msg
+
+
+def range_msg(model, z, stamp, frame_id, radiation_type=Range.ULTRASOUND):
+    """
+    Return the ``sensor_msgs/Range`` of a reported range ``z`` of a sensor of ``model``.
+
+    ``z`` is what the sensor reports (:func:`occgrid_ism.sim.simulator.reported_range`): a
+    range in ``[min_range, max_range]``, or ``+Inf`` for a miss (REP 117). The variance is the
+    model's range noise at ``z`` (at ``max_range`` for a miss).
+    """
+    msg = Range()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.radiation_type = int(radiation_type)
+    msg.field_of_view = float(model.fov)
+    msg.min_range = float(model.r_min)
+    msg.max_range = float(model.r_max)
+    msg.variance = float(model.sigma(min(z, model.r_max))) ** 2
+    msg.range = float(z)
     return msg

@@ -3,7 +3,7 @@
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.validate_topic_name import validate_topic_name
 
-__all__ = ['ParameterError', 'declare', 'validate_topic']
+__all__ = ['ParameterError', 'declare', 'startup_declare', 'validate_topic']
 
 
 class ParameterError(ValueError):
@@ -27,6 +27,18 @@ def declare(node, name, default, description, lo=None, hi=None, read_only=False)
         return node.declare_parameter(name, default, descriptor).value
     except Exception as exc:  # rclpy raises several types for out-of-range and bad types
         raise ParameterError(f'parameter {name!r}: {exc}') from None
+
+
+def startup_declare(node):
+    """
+    Return ``declare(name, default, description, lo=None, hi=None)`` of read-only parameters.
+
+    For nodes that read every parameter at start-up only: a change while running is refused,
+    never accepted and ignored.
+    """
+    def declare_read_only(name, default, description, lo=None, hi=None):
+        return declare(node, name, default, description, lo, hi, read_only=True)
+    return declare_read_only
 
 
 def validate_topic(name, value):

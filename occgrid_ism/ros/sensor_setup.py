@@ -108,6 +108,21 @@ def declare_sensors(declare, names):
     return sensors
 
 
+def declare_model_overrides(declare, prefix=''):
+    """
+    Declare ``<prefix><field>`` for each sensor-model field; return the ones set, as floats.
+
+    Every field of a preset's model (:data:`~occgrid_ism.model.presets.MODEL_FIELDS`) can be
+    overridden; NaN, the default, keeps the preset's value.
+    """
+    overrides = {}
+    for field in MODEL_FIELDS:
+        value = declare(prefix + field, math.nan, f'Override of the preset {field}; NaN keeps it')
+        if not math.isnan(value):
+            overrides[field] = float(value)
+    return overrides
+
+
 def _declare_sensor(declare, name):
     p = f'sensors.{name}.'
     topic = validate_topic(p + 'topic', declare(
@@ -117,11 +132,7 @@ def _declare_sensor(declare, name):
         base = preset(preset_name)
     except ValueError as exc:
         raise ParameterError(f'parameter {p}preset: {exc}') from None
-    overrides = {}
-    for field in MODEL_FIELDS:
-        value = declare(p + field, math.nan, f'Override of the preset {field}; NaN keeps it')
-        if not math.isnan(value):
-            overrides[field] = float(value)
+    overrides = declare_model_overrides(declare, p)
     segments = declare(p + 'segments', 0, 'Segments of the device; 0 keeps the preset', 0, 64)
     if segments:
         overrides['segments'] = int(segments)

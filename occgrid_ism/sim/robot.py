@@ -31,7 +31,7 @@ import re
 import numpy as np
 from occgrid_ism.geometry.planar import compose, invert, wrap_angle
 from occgrid_ism.model.presets import MODEL_FIELDS, preset, segment_yaws
-from occgrid_ism.sim.simulator import sample_reading
+from occgrid_ism.sim.simulator import reported_range, sample_reading
 
 __all__ = ['PathFollower', 'OdometryDrift', 'RingSensor', 'BasePose', 'Reading', 'Robot',
            'ring_from_description', 'uniform_ring', 'SENSOR_KEYS']
@@ -563,11 +563,8 @@ class Robot:
         near = self.scene.near(pose[:2], model.r_max * (1.0 + 1e-9) + 1e-9, pose[2], model.fov)
         z, detected, r_star, pd = sample_reading(near, model, pose, self.rng, self.ring_width,
                                                  self.miss_as_inf, self.rays)
-        if math.isfinite(z):
-            z = min(z, model.r_max)
-            if detected:
-                z = max(z, model.r_min)
-        return Reading(sensor.name, segment, stamp, float(z), bool(detected), pose, r_star, pd)
+        return Reading(sensor.name, segment, stamp, reported_range(model, z, detected),
+                       bool(detected), pose, r_star, pd)
 
     def events(self):
         """

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-__all__ = ['nearest_targets', 'sample_reading']
+__all__ = ['nearest_targets', 'sample_reading', 'reported_range']
 
 
 def nearest_targets(scene, model, pose, ring_width, rays=2048):
@@ -70,3 +70,26 @@ def sample_reading(scene, model, pose, rng, ring_width, miss_as_inf=False, rays=
     if miss_as_inf:
         return math.inf, False, r_star, pd
     return model.z_max + model.sigma_miss * rng.standard_normal(), False, r_star, pd
+
+
+def reported_range(model, z, detected):
+    """
+    Return the range a sensor reports for a sampled ``z``: what a driver puts in ``Range``.
+
+    A finite value is reported at most ``r_max``, and a detection at least ``r_min``: a
+    detection that noise takes out of the interval is reported at its edge, so that every
+    detection stays a valid reading (REP 117). A miss reported as ``+Inf`` stays ``+Inf``.
+
+    >>> from occgrid_ism.model.presets import preset
+    >>> model = preset('generic').model(0.3, 0.1, 4.0)
+    >>> reported_range(model, 0.05, True), reported_range(model, 4.2, True)
+    (0.1, 4.0)
+    >>> reported_range(model, 0.05, False), reported_range(model, math.inf, False)
+    (0.05, inf)
+    """
+    z = float(z)
+    if math.isfinite(z):
+        z = min(z, float(model.r_max))
+        if detected:
+            z = max(z, float(model.r_min))
+    return z
