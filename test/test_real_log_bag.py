@@ -88,7 +88,7 @@ def test_a_real_building_mapped_from_its_bag_reads_safely_in_nav2(tmp_path):
     known = occupied | free
     walls = truth_occupied & known
     assert walls.sum() > 2000 and (truth_free & known).sum() > 100_000
-    # Issue 14's goals on a real log: walls read as free <= 1 %; walls found within a cell.
+    # The goals on a real log: walls read as free <= 1 %; walls found within a cell.
     assert np.sum(free & truth_occupied) / walls.sum() <= 0.01
     near = np.zeros_like(occupied)
     padded = np.pad(occupied, 1)
