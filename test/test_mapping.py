@@ -203,3 +203,27 @@ def test_enabled_kernels_give_the_numpy_map_of_every_kind_of_reading():
             numpy_map = maps['numpy', ism, storage]
             assert (np.abs(numpy_map - 0.5) > 0.01).sum() > 500
             np.testing.assert_allclose(maps['numba', ism, storage], numpy_map, atol=1e-5)
+
+
+@pytest.mark.skipif(not kernels.available(), reason='numba is not installed')
+def test_after_enable_kernels_no_reading_compiles_a_kernel():
+    from occgrid_ism.kernels import _numba
+    import numba
+    try:
+        enable_kernels()
+        dispatchers = {name: f for name, f in vars(_numba).items()
+                       if isinstance(f, numba.core.registry.CPUDispatcher)}
+        assert {'fused_update', 'sector_table', 'cells_plan', 'cell_edges'} <= set(dispatchers)
+        compiled = {name: len(f.signatures) for name, f in dispatchers.items()}
+        # Another model, resolution, prior and map than the warm-up's.
+        model = SensorModel(math.radians(15), 0.95, 0.03, 0.02, 5.5, 0.1, 0.08, 5.0)
+        for ism in ('sectoral', 'exact'):
+            for storage in ('dense', 'tiled'):
+                mapper = OccupancyMapper(GridSpec(0.02, 700, 500, -7.0, -5.0), ism=ism,
+                                         sectors=5, prior=0.002, storage=storage)
+                for yaw in (-2.0, 0.4, 3.0):
+                    for z in (1.7, math.inf):
+                        assert mapper.integrate(model, (0.013, -0.4, yaw), z) > 0
+        assert {name: len(f.signatures) for name, f in dispatchers.items()} == compiled
+    finally:
+        kernels.disable()

@@ -62,6 +62,17 @@ class Footprint:
     def __len__(self):
         return int(self.cells.size)
 
+    def cached(self, key, compute):
+        """
+        Return what ``compute()`` gives for ``key``, computed once per footprint.
+
+        What the ISM derives from a footprint and a model (groups, plans) is kept with the
+        footprint, under keys naming the model and the ISM's settings.
+        """
+        if key not in self._cache:
+            self._cache[key] = compute()
+        return self._cache[key]
+
     def ring_counts(self):
         """Count the cells of each ring index (``n_rings`` counts), cached."""
         if 'ring_counts' not in self._cache:

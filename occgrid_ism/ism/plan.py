@@ -79,10 +79,11 @@ def ism_groups(footprint, model, sectors=None):
         ``d_g``: chi-mass of all cells of the group (the lumped SM of eq 32).
 
     """
-    key = ('groups', model.key(), sectors)
-    cache = footprint._cache
-    if key in cache:
-        return cache[key]
+    return footprint.cached(('groups', model.key(), sectors),
+                            lambda: _groups(footprint, model, sectors))
+
+
+def _groups(footprint, model, sectors):
     mass = footprint.detection_mass(model)
     if sectors is None:
         result = (np.arange(len(footprint)), footprint.ring, mass)
@@ -100,7 +101,6 @@ def ism_groups(footprint, model, sectors=None):
             labels, group_of_cell = np.unique(label, return_inverse=True)
         group_mass = np.bincount(group_of_cell, mass, minlength=labels.size)
         result = (group_of_cell.reshape(-1), labels // sectors, group_mass)
-    cache[key] = result
     return result
 
 
@@ -533,22 +533,19 @@ def prepare_ism(model, footprint, prior, sectors=None):
     prior = _check_prior(prior, len(footprint))
     if sectors is not None:
         sectors = int(sectors)
-    key = ('plan', model.key(), sectors, float(prior)) if prior.ndim == 0 else None
-    cache = footprint._cache
-    if key not in cache:
-        if sectors is not None and key is not None:
-            plan = _sector_ring_plan(model, footprint, float(prior), sectors)
-        elif key is not None:
-            plan = IsmPlan.cells(model, footprint.ring_range, footprint.ring_counts(),
-                                 footprint.detection_mass(model), float(prior))
-        else:
-            group_of_cell, group_ring, group_mass = ism_groups(footprint, model, sectors)
-            plan = IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
-                           group_of_cell=None if sectors is None else group_of_cell)
-        if key is None:
-            return plan
-        cache[key] = plan
-    return cache[key]
+    if prior.ndim:                               # a prior per cell: a plan of its own
+        group_of_cell, group_ring, group_mass = ism_groups(footprint, model, sectors)
+        return IsmPlan(model, footprint.ring_range, group_ring, group_mass, prior,
+                       group_of_cell=None if sectors is None else group_of_cell)
+    if sectors is not None:
+        return footprint.cached(('plan', model.key(), sectors, float(prior)),
+                                lambda: _sector_ring_plan(model, footprint, float(prior),
+                                                          sectors))
+    return footprint.cached(('plan', model.key(), None, float(prior)),
+                            lambda: IsmPlan.cells(model, footprint.ring_range,
+                                                  footprint.ring_counts(),
+                                                  footprint.detection_mass(model),
+                                                  float(prior)))
 
 
 def _sector_ring_plan(model, footprint, prior, sectors):
