@@ -129,6 +129,8 @@ class OccupancyMapper:
         beyond it, up to ``grow_max_side`` cells a side; needs ``storage='tiled'``.
     grow_max_side : int, optional
         Most cells a side the map may grow to; defaults to ``GridSpec.MAX_CELLS_A_SIDE``.
+    map_values : {'probability', 'trinary'}
+        What the grid's publish cache holds (:data:`occgrid_ism.grid.cells.MAP_VALUES`).
 
     The grid's geometry can change while mapping: by growing, and for a window that follows
     the robot (:meth:`follow`, dense storage) by shifts of whole cells. :attr:`spec` is always
@@ -151,7 +153,7 @@ class OccupancyMapper:
                  clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
                  position_quantum=0.5, disc_cache_size=None,
                  max_cells_per_reading=MAX_CELLS_PER_READING, storage='dense', tile_size=64,
-                 grow=False, grow_max_side=None):
+                 grow=False, grow_max_side=None, map_values='probability'):
         if ism not in ISM_KINDS:
             raise ValueError(f'ism={ism!r} must be one of {ISM_KINDS}')
         if int(sectors) != sectors or not 1 <= int(sectors) <= 1024:
@@ -178,9 +180,10 @@ class OccupancyMapper:
                              f'tiles), not storage={storage!r}')
         if storage == 'tiled':
             max_side = GridSpec.MAX_CELLS_A_SIDE if grow_max_side is None else grow_max_side
-            self.grid = TiledLogOddsGrid(grid_spec, clamp_min, clamp_max, tile_size, max_side)
+            self.grid = TiledLogOddsGrid(grid_spec, clamp_min, clamp_max, tile_size, max_side,
+                                         map_values)
         else:
-            self.grid = LogOddsGrid(grid_spec, clamp_min, clamp_max)
+            self.grid = LogOddsGrid(grid_spec, clamp_min, clamp_max, map_values)
         self.storage = storage
         self.grow = bool(grow)
         self._layout = self.grid.layout

@@ -4,10 +4,11 @@
 #   1. ROS 2 Jazzy: a sourced Jazzy (ROS_DISTRO=jazzy and rclpy importable) is used as it is;
 #      otherwise a .venv with CPython 3.12 or 3.11 gets the pinned wheels of requirements.txt
 #      (installed once, skipped while requirements.txt is unchanged).
-#   2. tf2_msgs: used as it is where importable (a sourced Jazzy has it); otherwise built once from
-#      the interface definitions in scripts/tf2_msgs/ with the ROS 2 wheels' rosidl generators into
-#      .deps/tf2_msgs (rebuilt only when those files, requirements.txt or the Python change), and
-#      put on AMENT_PREFIX_PATH, PYTHONPATH and LD_LIBRARY_PATH of this shell and its children.
+#   2. tf2_msgs and map_msgs (OCCGRID_ISM_INTERFACES): each used as it is where importable (a
+#      sourced Jazzy has them); otherwise built once from the interface definitions in
+#      scripts/<name>/ with the ROS 2 wheels' rosidl generators into .deps/<name> (rebuilt only
+#      when those files, requirements.txt or the Python change), and put on AMENT_PREFIX_PATH,
+#      PYTHONPATH and LD_LIBRARY_PATH of this shell and its children.
 #   3. colcon builds the package into install/ (skipped while the sources are unchanged) and
 #      install/setup.bash is sourced, so the ament index finds occgrid_ism as `ros2 run` does.
 #   4. DDS stays on this machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and a ROS_DOMAIN_ID of
@@ -72,22 +73,27 @@ _ogi_prepend() {
   export "$name=$value"
 }
 
-# Configure, build and install scripts/tf2_msgs into PREFIX ($1) with cmake, the rosidl generators
-# and the Python of this shell (python3). The ROS 2 wheels' CMake export files name include
-# directories of the Python that built them; scripts/tf2_msgs/CMakeLists.txt points those at this
-# Python. Build log: .deps/tf2_msgs-build.log.
-_ogi_build_tf2_msgs() {
-  local prefix="$1" src="$OCCGRID_ISM_ROOT/scripts/tf2_msgs"
-  local build="$OCCGRID_ISM_ROOT/.deps/build/tf2_msgs" log="$OCCGRID_ISM_ROOT/.deps/tf2_msgs-build.log"
+# Interface packages that no ROS 2 wheel ships, each defined in scripts/<name>/ (field for field
+# Jazzy's). Where one is not importable (a sourced Jazzy has its own), it is built into
+# .deps/<name>. Their dependencies (geometry_msgs, nav_msgs, ...) come from the wheels.
+OCCGRID_ISM_INTERFACES=(tf2_msgs map_msgs)
+
+# Configure, build and install scripts/NAME ($1) into PREFIX ($2) with cmake, the rosidl
+# generators and the Python of this shell (python3). The ROS 2 wheels' CMake export files name
+# include directories of the Python that built them; scripts/wheel_includes.cmake points those at
+# this Python. Build log: .deps/NAME-build.log.
+_ogi_build_interfaces() {
+  local name="$1" prefix="$2" src="$OCCGRID_ISM_ROOT/scripts/$1"
+  local build="$OCCGRID_ISM_ROOT/.deps/build/$1" log="$OCCGRID_ISM_ROOT/.deps/$1-build.log"
   local python pyprefix jobs tool
   local -a generator=()
   for tool in cmake cc c++; do
     command -v "$tool" >/dev/null 2>&1 && continue
-    _ogi_log "building tf2_msgs needs $tool (cmake comes with requirements.txt; a C/C++ compiler"
-    _ogi_log "with e.g. apt-get install g++), or a ROS 2 Jazzy with tf2_msgs sourced"
+    _ogi_log "building $name needs $tool (cmake comes with requirements.txt; a C/C++ compiler"
+    _ogi_log "with e.g. apt-get install g++), or a ROS 2 Jazzy with $name sourced"
     return 1
   done
-  python="$(command -v python3)" || { _ogi_log "no python3 to build tf2_msgs with"; return 1; }
+  python="$(command -v python3)" || { _ogi_log "no python3 to build $name with"; return 1; }
   pyprefix="$(python3 -c 'import sys; print(sys.prefix)')" || return 1
   command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
   jobs="$(nproc 2>/dev/null || echo 2)"
@@ -105,42 +111,43 @@ _ogi_build_tf2_msgs() {
       && cmake --build "$build" --parallel "$jobs" \
       && cmake --install "$build"
   ) >"$log" 2>&1 || {
-    _ogi_log "tf2_msgs build failed; last lines of $log:"
+    _ogi_log "$name build failed; last lines of $log:"
     tail -n 40 "$log" >&2
     return 1
   }
   rm -rf "$build"
 }
 
-# tf2_msgs for this shell: an importable one (a sourced Jazzy's) is used as it is; else the one
-# built into .deps/tf2_msgs, (re)built when the stamp (interface files, build files,
-# requirements.txt, Python version and prefix) changed, and exported for every later process.
-_ogi_tf2_msgs() {
-  local prefix="$OCCGRID_ISM_ROOT/.deps/tf2_msgs" origin want stamp site start
-  origin="$(python3 -c 'import os, tf2_msgs.msg as m; print(os.path.abspath(m.__file__))' \
+# The interface package NAME ($1) for this shell: an importable one (a sourced Jazzy's) is used
+# as it is; else the one built into .deps/NAME, (re)built when the stamp (its interface and build
+# files, scripts/wheel_includes.cmake, requirements.txt, Python version and prefix) changed, and
+# exported for every later process.
+_ogi_interface() {
+  local name="$1" prefix="$OCCGRID_ISM_ROOT/.deps/$1" origin want stamp site start
+  origin="$(python3 -c "import os, $name.msg as m; print(os.path.abspath(m.__file__))" \
     2>/dev/null)"
   if [ -n "$origin" ] && [ "${origin#"$prefix"/}" = "$origin" ]; then
-    _ogi_log "using the installed tf2_msgs (${origin%/msg/__init__.py})"
+    _ogi_log "using the installed $name (${origin%/msg/__init__.py})"
     return 0
   fi
-  want="$( (cd "$OCCGRID_ISM_ROOT" && _ogi_hash requirements.txt \
-      $(find scripts/tf2_msgs -type f | sort); \
+  want="$( (cd "$OCCGRID_ISM_ROOT" && _ogi_hash requirements.txt scripts/wheel_includes.cmake \
+      $(find "scripts/$name" -type f | sort); \
     python3 -c 'import sys; print(sys.version, sys.prefix)') | sha256sum | cut -d' ' -f1)"
-  stamp="$prefix/.occgrid_ism_tf2_msgs"
+  stamp="$prefix/.occgrid_ism_$name"
   if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-    _ogi_log "building tf2_msgs from scripts/tf2_msgs into .deps/tf2_msgs (once)"
+    _ogi_log "building $name from scripts/$name into .deps/$name (once)"
     start=$SECONDS
-    _ogi_build_tf2_msgs "$prefix" || return 1
+    _ogi_build_interfaces "$name" "$prefix" || return 1
     echo "$want" > "$stamp.tmp" && mv "$stamp.tmp" "$stamp"
-    _ogi_log "tf2_msgs built in $((SECONDS - start)) s"
+    _ogi_log "$name built in $((SECONDS - start)) s"
   fi
   site="$prefix/lib/$(python3 -c 'import sys; print("python%d.%d" % sys.version_info[:2])')"
   site="$site/site-packages"
   _ogi_prepend AMENT_PREFIX_PATH "$prefix"
   _ogi_prepend PYTHONPATH "$site"
   _ogi_prepend LD_LIBRARY_PATH "$prefix/lib"
-  if ! python3 -c 'import tf2_msgs.msg' >/dev/null 2>&1; then
-    _ogi_log "tf2_msgs in $prefix does not import; remove .deps/ to rebuild it"
+  if ! python3 -c "import $name.msg" >/dev/null 2>&1; then
+    _ogi_log "$name in $prefix does not import; remove .deps/ to rebuild it"
     return 1
   fi
   return 0
@@ -176,7 +183,10 @@ occgrid_ism_bootstrap() {
     export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
   fi
   mkdir -p "$OCCGRID_ISM_ROOT/log"
-  _ogi_tf2_msgs || return 1
+  local interface
+  for interface in "${OCCGRID_ISM_INTERFACES[@]}"; do
+    _ogi_interface "$interface" || return 1
+  done
   _ogi_build || return 1
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
   if [ "${OCCGRID_ISM_KEEP_DOMAIN_ID:-0}" != 1 ] || [ -z "${ROS_DOMAIN_ID:-}" ]; then

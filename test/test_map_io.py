@@ -3,45 +3,12 @@
 import errno
 import os
 
+from nav2_rules import map_server_load as _map_server_load
 import numpy as np
 from occgrid_ism.grid import map_files as map_io
 from occgrid_ism.grid.cells import GridSpec, logit
 from occgrid_ism.grid.dense import LogOddsGrid
 import pytest
-import yaml
-
-
-def _map_server_load(yaml_path):
-    """
-    Load a pair as nav2's map_server does in trinary mode, written here from its documented rule.
-
-    Occupancy of a pixel ``v`` is ``(255 - v) / 255`` (``negate: 0``): above
-    ``occupied_thresh`` occupied (100), below ``free_thresh`` free (0), else unknown (-1).
-    Image row ``y`` (top first) becomes grid row ``height - 1 - y``.
-    """
-    with open(yaml_path) as f:
-        meta = yaml.safe_load(f)
-    assert meta['mode'] == 'trinary' and meta['negate'] == 0
-    with open(os.path.join(os.path.dirname(yaml_path), meta['image']), 'rb') as f:
-        raw = f.read()
-    fields, pos = [], 0
-    while len(fields) < 4:                      # magic, width, height, maxval
-        while raw[pos:pos + 1].isspace():
-            pos += 1
-        end = pos
-        while not raw[end:end + 1].isspace():
-            end += 1
-        fields.append(raw[pos:end])
-        pos = end
-    pos += 1                                    # one whitespace byte ends the header
-    assert fields[0] == b'P5' and fields[3] == b'255'
-    width, height = int(fields[1]), int(fields[2])
-    pixels = np.frombuffer(raw, np.uint8, width * height, pos).reshape(height, width)
-    assert len(raw) == pos + width * height
-    occ = (255.0 - pixels) / 255.0
-    data = np.where(occ > meta['occupied_thresh'], 100,
-                    np.where(occ < meta['free_thresh'], 0, -1))
-    return meta, data[::-1]
 
 
 def _trinary_classes(published, occupied_thresh, free_thresh):

@@ -5,6 +5,15 @@ Cells of a grid: its geometry, and the per-cell conversions every storage shares
 observed mark into the probability and the ``OccupancyGrid.data`` value that a dense
 (:mod:`occgrid_ism.grid.dense`) or tiled (:mod:`occgrid_ism.grid.tiles`) grid publishes. The map's
 display prior is 0.5 (log-odds 0): "unknown", which is a different thing from the ISM prior.
+
+A grid publishes one of two kinds of values (:data:`MAP_VALUES`):
+
+- ``probability``: ``rint(100 P)``, 0..100, or -1 for a cell that is not known;
+- ``trinary``: 100 (occupied), 0 (free) or -1 (unknown), the class of the ``probability`` value
+  at the saved YAML's thresholds (:func:`trinary_table`), what nav2's map_server publishes for
+  the saved pair. A costmap static layer with its defaults reads 100 as lethal, 99 as
+  inscribed and 0..98 as free, so ``probability`` values (at most ``rint(100 clamp_max)``, 97
+  by default) give it no obstacle at all.
 """
 
 from array import array
@@ -13,7 +22,8 @@ import math
 import numpy as np
 
 __all__ = ['GridSpec', 'logit', 'sigmoid', 'occupancy_values', 'known_cells', 'unknown_data',
-           'is_integer', 'KNOWN_LOG_ODDS', 'CHUNK_CELLS']
+           'is_integer', 'trinary_table', 'check_map_values', 'cells_box', 'union_box',
+           'KNOWN_LOG_ODDS', 'CHUNK_CELLS', 'MAP_VALUES', 'OCCUPIED_THRESH', 'FREE_THRESH']
 
 #: Smallest |log-odds| of a cell that counts as known (P outside 0.4975..0.5025).
 KNOWN_LOG_ODDS = 0.01
@@ -21,6 +31,15 @@ KNOWN_LOG_ODDS = 0.01
 #: Cells converted at a time by :meth:`LogOddsGrid.occupancy_data`, :meth:`~LogOddsGrid.known`
 #: and :meth:`~LogOddsGrid.probability`: bounds their float64 temporaries to 2 MB each.
 CHUNK_CELLS = 1 << 18
+
+#: What a grid's published data holds (see the module docstring).
+MAP_VALUES = ('trinary', 'probability')
+
+#: Thresholds of the saved YAML (:mod:`occgrid_ism.grid.map_files`) and of ``trinary`` values: a
+#: ``probability`` value ``d`` is occupied when ``d > 100 OCCUPIED_THRESH``, free when
+#: ``0 <= d < 100 FREE_THRESH``, else unknown.
+OCCUPIED_THRESH = 0.65
+FREE_THRESH = 0.196
 
 
 def logit(p):
@@ -90,20 +109,80 @@ class GridSpec:
         return np.meshgrid(xs, ys)
 
 
-def occupancy_values(log_odds, observed, out):
+def trinary_table(occupied_thresh=OCCUPIED_THRESH, free_thresh=FREE_THRESH):
+    """
+    Return the trinary class of every ``probability`` value, as 256 int8 entries.
+
+    Entry ``b`` is the class of the int8 value whose byte is ``b``: 100 when
+    ``0 <= d <= 100`` and ``d > 100 occupied_thresh``, 0 when ``0 <= d < 100 free_thresh``,
+    else -1. With the defaults: occupied from 66 (``P >= 0.655``), free up to 19
+    (``P < 0.195``). The saved pair's pixels and ``trinary`` values both come from it.
+
+    >>> table = trinary_table()
+    >>> [int(table[v]) for v in (0, 19, 20, 65, 66, 100, 255)]          # 255 is the byte of -1
+    [0, 0, -1, -1, 100, 100, -1]
+    """
+    value = np.arange(256)
+    value[value > 127] -= 256                   # the int8 value of each byte
+    valid = (value >= 0) & (value <= 100)
+    table = np.full(256, -1, dtype=np.int8)
+    table[valid & (value > 100.0 * occupied_thresh)] = 100
+    table[valid & (value < 100.0 * free_thresh)] = 0
+    return table
+
+
+_TRINARY = trinary_table()
+
+
+def occupancy_values(log_odds, observed, out, values='probability'):
     """
     Write the ``OccupancyGrid.data`` values of cells into ``out`` (int8) and return it.
 
     ``log_odds`` (float32) and ``observed`` (bool) are the cells' values, of ``out``'s length:
     -1 for a cell that is not known (observed with ``|log-odds| >= 0.01``), else
-    ``rint(100 P)`` with ``P`` computed in float64. Temporaries are the inputs' size.
+    ``rint(100 P)`` with ``P`` computed in float64; with ``values='trinary'`` that value's
+    class (:func:`trinary_table`): 100, 0 or -1. Temporaries are the inputs' size.
     """
     p = sigmoid(log_odds, out=np.empty(log_odds.shape))
     p *= 100.0
     np.rint(p, out=p)
     out[...] = p
     out[~known_cells(log_odds, observed, np.empty(log_odds.shape, dtype=bool))] = -1
+    if values == 'trinary':
+        out[...] = _TRINARY[out.view(np.uint8)]
+    elif values != 'probability':
+        raise ValueError(f'values={values!r} must be one of {MAP_VALUES}')
     return out
+
+
+def check_map_values(values):
+    """Return ``values`` if it names published values (:data:`MAP_VALUES`), else raise."""
+    if values not in MAP_VALUES:
+        raise ValueError(f'map_values={values!r} must be one of {MAP_VALUES}')
+    return values
+
+
+def cells_box(cells, width):
+    """
+    Bounding box ``(x0, y0, x1, y1)`` (``x1``, ``y1`` exclusive) of flat cells, or None.
+
+    ``cells`` are indices ``gy * width + gx`` of the published order.
+
+    >>> cells_box(np.array([7, 12, 3]), 5)              # (2, 1), (2, 2) and (3, 0)
+    (2, 0, 4, 3)
+    """
+    cells = np.asarray(cells)
+    if cells.size == 0:
+        return None
+    rows, cols = np.divmod(cells, width)
+    return (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)
+
+
+def union_box(a, b):
+    """Return the smallest box holding boxes ``a`` and ``b`` (either may be None)."""
+    if a is None or b is None:
+        return a if b is None else b
+    return (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
 
 
 def known_cells(log_odds, observed, out):

@@ -9,8 +9,9 @@ change again (OctoMap's 0.12 / 0.97 by default). The map's display prior is 0.5 
 
 import numpy as np
 from occgrid_ism import kernels
-from occgrid_ism.grid.cells import (CHUNK_CELLS, GridSpec, known_cells, logit, occupancy_values,
-                                    sigmoid, unknown_data)
+from occgrid_ism.grid.cells import (cells_box, check_map_values, CHUNK_CELLS, GridSpec,
+                                    known_cells, logit, occupancy_values, sigmoid, union_box,
+                                    unknown_data)
 
 __all__ = ['LogOddsGrid', 'RUN_SHIFT']
 
@@ -27,21 +28,28 @@ class LogOddsGrid:
     Cell ``(gx, gy)`` is the flat index ``gy * stride + gx``; here ``stride`` is the width.
     Besides the log-odds, the grid can keep the published map (:meth:`published_data`, the
     int8 ``OccupancyGrid.data``) and bring it up to date by converting only the runs of cells
-    updated since; and it can move by whole cells (:meth:`shift`), for a window that follows
-    the robot.
+    updated since, telling the box of the cells whose published value changed
+    (:meth:`take_changed_box`); and it can move by whole cells (:meth:`shift`), for a window
+    that follows the robot.
 
     Parameters
     ----------
     spec : GridSpec
     clamp_min, clamp_max : float
         Probability clamps of the fused map, ``0 < clamp_min < 0.5 < clamp_max < 1``.
+    map_values : str
+        What :meth:`published_data` holds, one of
+        :data:`~occgrid_ism.grid.cells.MAP_VALUES`: ``probability`` (``rint(100 P)``, the
+        values of :meth:`occupancy_data`) or ``trinary`` (their class at the saved pair's
+        thresholds: 100, 0, -1).
 
     """
 
     #: Type of the log-odds (the ISM's log-likelihood ratios are computed in it).
     dtype = np.dtype(np.float32)
 
-    def __init__(self, spec, clamp_min=0.12, clamp_max=0.97):
+    def __init__(self, spec, clamp_min=0.12, clamp_max=0.97, map_values='probability'):
+        self.map_values = check_map_values(map_values)
         if not 0.0 < clamp_min < 0.5 < clamp_max < 1.0:
             raise ValueError(f'clamps must satisfy 0 < clamp_min < 0.5 < clamp_max < 1, got '
                              f'clamp_min={clamp_min!r} clamp_max={clamp_max!r}')
@@ -65,6 +73,7 @@ class LogOddsGrid:
         self._cache = None                              # array('b'): the published data
         self._cache_np = None                           # an int8 view of it
         self._changed = None                            # one flag a run of 64 flat cells
+        self._box = None                                # cells the cache changed since taken
         self._spare = None                              # buffers a shift writes into
 
     @property
@@ -79,6 +88,7 @@ class LogOddsGrid:
         if self._cache is not None:
             self._cache_np.fill(-1)
             self._changed.fill(False)
+        self._box = None
         self.generation += 1
 
     def locate(self, cells):
@@ -177,8 +187,9 @@ class LogOddsGrid:
         message can take as its ``data`` without a copy, filled from the cells observed so far.
         Later calls convert only the runs of 64 flat cells that :meth:`update` changed since
         the call before (:attr:`converted_cells` counts them): a publish of an unchanged map
-        converts nothing. The values are those of :meth:`occupancy_data`, to the bit. The array
-        is the grid's own and changes with it: copy it to keep a snapshot.
+        converts nothing. The values are those of :meth:`occupancy_data`, to the bit, or their
+        trinary classes (``map_values``). The array is the grid's own and changes with it: copy
+        it to keep a snapshot.
         """
         if self._cache is None:
             self._cache = unknown_data(self.spec.size)
@@ -196,12 +207,27 @@ class LogOddsGrid:
             cells = ((runs[lo:lo + step, None] << RUN_SHIFT) + offsets).ravel()
             if cells[-1] >= self.spec.size:      # the last run may end past the map
                 cells = cells[cells < self.spec.size]
-            out = np.empty(cells.size, dtype=np.int8)
-            self._cache_np[cells] = occupancy_values(self.log_odds[cells], self.observed[cells],
-                                                     out)
+            new = occupancy_values(self.log_odds[cells], self.observed[cells],
+                                   np.empty(cells.size, dtype=np.int8), self.map_values)
+            self._box = union_box(self._box, cells_box(cells[self._cache_np[cells] != new],
+                                                       self.spec.width))
+            self._cache_np[cells] = new
             self.converted_cells += int(cells.size)
         self._changed[runs] = False
         return self._cache
+
+    def take_changed_box(self):
+        """
+        Return the box of the published cells changed since the last call, and forget it.
+
+        ``(x0, y0, x1, y1)`` in cells (``x1``, ``y1`` exclusive): the smallest box holding every
+        cell whose value in :meth:`published_data` changed in the calls since the last one, or
+        None when none did. It is derived from the runs those calls converted (a cell counts
+        when its published value differs). A :meth:`reset` or :meth:`shift` changes every cell
+        without a box: it forgets the box, and the whole map is what changed.
+        """
+        box, self._box = self._box, None
+        return box
 
     def shift(self, dx, dy):
         """
@@ -244,6 +270,7 @@ class LogOddsGrid:
         self.spec = GridSpec(spec.resolution, spec.width, spec.height,
                              self._origin[0] + self._offset[0] * spec.resolution,
                              self._origin[1] + self._offset[1] * spec.resolution, spec.frame_id)
+        self._box = None
         self.generation += 1
         self.layout += 1
         return True

@@ -10,22 +10,21 @@ loads as free. ``free_thresh`` is 0.196 by default, as ROS 1's map_saver wrote.
 
 A published cell ``d`` (``OccupancyGrid.data``: -1 unknown, else ``rint(100 P)``) is written
 occupied when ``d > 100 occupied_thresh``, free when ``0 <= d < 100 free_thresh``, else unknown
-(with the defaults: occupied from 66, free up to 19).
+(with the defaults: occupied from 66, free up to 19): :func:`occgrid_ism.grid.cells.trinary_table`,
+the rule of the grid's ``trinary`` values too, so that a published ``trinary`` map and the saved
+pair loaded by map_server hold the same cells.
 """
 
 import os
 import tempfile
 
 import numpy as np
+from occgrid_ism.grid.cells import FREE_THRESH, OCCUPIED_THRESH, trinary_table
 
 __all__ = ['save_map', 'save_grid', 'load_map', 'atomic_write', 'trinary_image',
            'OCCUPIED_THRESH', 'FREE_THRESH']
 
 FREE, OCCUPIED, UNKNOWN = 254, 0, 205
-
-#: Default thresholds of the saved YAML (see the module docstring).
-OCCUPIED_THRESH = 0.65
-FREE_THRESH = 0.196
 
 #: Image rows converted and written at a time: bounds the temporaries of a save.
 _ROWS_PER_BLOCK_CELLS = 1 << 18
@@ -63,11 +62,10 @@ def trinary_image(data, occupied_thresh=OCCUPIED_THRESH, free_thresh=FREE_THRESH
     data = np.asarray(data)
     if data.dtype != np.int8:
         raise ValueError(f'data has dtype {data.dtype}; OccupancyGrid data is int8')
-    value = np.arange(256)                       # the int8 values as their uint8 bytes
-    value[value > 127] -= 256
+    classes = trinary_table(occupied_thresh, free_thresh)      # by the int8 values' bytes
     lut = np.full(256, UNKNOWN, dtype=np.uint8)
-    lut[(value >= 0) & (value <= 100) & (value > 100.0 * occupied_thresh)] = OCCUPIED
-    lut[(value >= 0) & (value <= 100) & (value < 100.0 * free_thresh)] = FREE
+    lut[classes == 100] = OCCUPIED
+    lut[classes == 0] = FREE
     return lut[data.view(np.uint8)]
 
 

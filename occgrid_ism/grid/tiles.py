@@ -23,8 +23,8 @@ changed since the last publish.
 """
 
 import numpy as np
-from occgrid_ism.grid.cells import (CHUNK_CELLS, GridSpec, logit, occupancy_values, sigmoid,
-                                    unknown_data)
+from occgrid_ism.grid.cells import (cells_box, check_map_values, CHUNK_CELLS, GridSpec, logit,
+                                    occupancy_values, sigmoid, union_box, unknown_data)
 
 __all__ = ['TiledLogOddsGrid', 'TILE_SIZES']
 
@@ -53,6 +53,8 @@ class TiledLogOddsGrid:
         Cells along a tile's side, a power of two in [8, 1024].
     max_side : int
         Most cells along either axis :meth:`grow` may reach.
+    map_values : str
+        What :meth:`published_data` holds (see :class:`~occgrid_ism.grid.dense.LogOddsGrid`).
 
     Examples
     --------
@@ -67,7 +69,8 @@ class TiledLogOddsGrid:
     dtype = np.dtype(np.float32)
 
     def __init__(self, spec, clamp_min=0.12, clamp_max=0.97, tile_size=64,
-                 max_side=GridSpec.MAX_CELLS_A_SIDE):
+                 max_side=GridSpec.MAX_CELLS_A_SIDE, map_values='probability'):
+        self.map_values = check_map_values(map_values)
         if not 0.0 < clamp_min < 0.5 < clamp_max < 1.0:
             raise ValueError(f'clamps must satisfy 0 < clamp_min < 0.5 < clamp_max < 1, got '
                              f'clamp_min={clamp_min!r} clamp_max={clamp_max!r}')
@@ -96,6 +99,7 @@ class TiledLogOddsGrid:
         self._offset = (0, 0)                # cells the origin moved by growing, x and y
         self._cache = None
         self._cache_np = None
+        self._box = None                     # cells the cache changed since taken
         self._set_spec(spec)
         self._run_base = self._empty_runs()
         self._free()
@@ -229,6 +233,7 @@ class TiledLogOddsGrid:
         self._free()
         if self._cache is not None:
             self._cache_np.fill(-1)
+        self._box = None
         self.generation += 1
 
     # -- growing ----------------------------------------------------------------------------
@@ -284,6 +289,7 @@ class TiledLogOddsGrid:
             view = self._cache_np.reshape(self.spec.height, self.spec.width)
             view[down * t:down * t + old_spec.height, left * t:left * t + old_spec.width] = \
                 old_cache.reshape(old_spec.height, old_spec.width)
+        self._box = None
         self.layout += 1
         return True
 
@@ -294,23 +300,29 @@ class TiledLogOddsGrid:
         step = max(int(CHUNK_CELLS) // self._area, 1)
         return (slots[lo:lo + step] for lo in range(0, slots.size, step))
 
-    def _scatter(self, slots, values, out):
+    def _targets(self, slots, values, rows=None):
         """
-        Write per-cell ``values`` of tiles ``slots`` (shape ``(n, T * T)``) into ``out``.
+        Return the published places of per-cell ``values`` of tiles ``slots``, and the values.
 
-        ``out`` is a flat array of ``width * height`` cells, row by row; the parts of edge
-        tiles beyond the map are left out.
+        ``values`` has the shape ``(n, T * T)``; the result is two flat arrays, the indices
+        ``gy * width + gx`` and the values of the cells on the map (parts of edge tiles beyond
+        it are left out), or only of rows ``rows = (lo, hi)``, counted from row ``lo``.
         """
         t = self.tile_size
         y = self._tile_y[slots, None, None] * t + np.arange(t)[None, :, None]
         x = self._tile_x[slots, None, None] * t + np.arange(t)[None, None, :]
-        inside = (x < self.spec.width) & (y < self.spec.height)
-        target = y * self.spec.width + x
+        lo, hi = (0, self.spec.height) if rows is None else rows
+        inside = (x < self.spec.width) & (y >= lo) & (y < hi)
+        target = (y - lo) * self.spec.width + x
         values = values.reshape(target.shape)
         if inside.all():
-            out[target] = values
-        else:
-            out[target[inside]] = values[inside]
+            return target.ravel(), values.ravel()
+        return target[inside], values[inside]
+
+    def _scatter(self, slots, values, out, rows=None):
+        """Write per-cell ``values`` of tiles ``slots`` into ``out`` (see :meth:`_targets`)."""
+        target, values = self._targets(slots, values, rows)
+        out[target] = values
 
     def _cells_of(self, slots):
         """Pool positions of every cell of the tiles ``slots``, shape ``(n, T * T)``."""
@@ -322,8 +334,8 @@ class TiledLogOddsGrid:
 
         As :meth:`LogOddsGrid.published_data`: an ``array('b')`` of ``width * height`` cells,
         made on the first call (all unknown but the tiles allocated so far), then updated by
-        converting the tiles changed since the call before (:attr:`converted_cells`). Cells of
-        tiles never touched are -1 and never converted.
+        converting the tiles changed since the call before (:attr:`converted_cells`), in
+        ``map_values``. Cells of tiles never touched are -1 and never converted.
         """
         if self._cache is None:
             self._cache = unknown_data(self.spec.size)
@@ -334,25 +346,58 @@ class TiledLogOddsGrid:
         for part in self._tile_chunks(slots):
             at = self._cells_of(part)
             values = occupancy_values(self._log_odds[at], self._observed[at],
-                                      np.empty(at.shape, dtype=np.int8))
-            self._scatter(part, values, self._cache_np)
+                                      np.empty(at.shape, dtype=np.int8), self.map_values)
+            target, values = self._targets(part, values)
+            self._box = union_box(self._box, cells_box(target[self._cache_np[target] != values],
+                                                       self.spec.width))
+            self._cache_np[target] = values
             self.converted_cells += int(at.size)
         self._changed[slots] = False
         return self._cache
+
+    def take_changed_box(self):
+        """
+        Return the box of the published cells changed since the last call, and forget it.
+
+        As :meth:`LogOddsGrid.take_changed_box`, from the tiles :meth:`published_data`
+        converted; a :meth:`reset` or :meth:`grow` forgets it (the whole map changed).
+        """
+        box, self._box = self._box, None
+        return box
 
     def occupancy_data(self, cells=None):
         """
         Return ``OccupancyGrid.data`` (int8, -1 unknown, else 0..100), row by row.
 
         ``cells`` is a slice of the published order (``gy * width + gx``); the default is the
-        whole map. It is a copy of the publish cache, which this brings up to date.
+        whole map. With ``map_values: probability`` it is a copy of the publish cache, which
+        this brings up to date; else the tiles holding the slice's rows are converted.
         """
-        data = np.frombuffer(self.published_data(), dtype=np.int8)
-        return data[slice(None) if cells is None else cells].copy()
+        if self.map_values == 'probability':
+            data = np.frombuffer(self.published_data(), dtype=np.int8)
+            return data[slice(None) if cells is None else cells].copy()
+        lo, hi, _ = (slice(None) if cells is None else cells).indices(self.spec.size)
+        if hi <= lo:
+            return np.empty(0, dtype=np.int8)
+        width = self.spec.width
+        rows = (lo // width, (hi - 1) // width + 1)
+        t = self.tile_size
+        used = slice(0, self.tiles)
+        slots = np.flatnonzero((self._tile_y[used] >= rows[0] // t) &
+                               (self._tile_y[used] <= (rows[1] - 1) // t))
+        out = np.full((rows[1] - rows[0]) * width, -1, dtype=np.int8)
+        for part in self._tile_chunks(slots):
+            at = self._cells_of(part)
+            self._scatter(part, occupancy_values(self._log_odds[at], self._observed[at],
+                                                 np.empty(at.shape, dtype=np.int8)), out, rows)
+        start = lo - rows[0] * width
+        return out[start:start + hi - lo]
 
     def known(self):
         """Cells the readings told something about (see :meth:`LogOddsGrid.known`), flat."""
-        return np.frombuffer(self.published_data(), dtype=np.int8) >= 0
+        if self.map_values == 'probability':
+            return np.frombuffer(self.published_data(), dtype=np.int8) >= 0
+        return self.occupancy_data() >= 0
 
     def _dense(self, pool, fill, convert=None, dtype=None):
         out = np.full(self.spec.size, fill, dtype=dtype or pool.dtype)

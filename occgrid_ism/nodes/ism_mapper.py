@@ -5,11 +5,11 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
-from nav_msgs.msg import OccupancyGrid, Odometry
+from nav_msgs.msg import Odometry
 from occgrid_ism.grid.map_files import save_grid
-from occgrid_ism.ros.conversions import occupancy_grid_msg
 from occgrid_ism.ros.diagnostics import fusion_status
 from occgrid_ism.ros.inputs import mapper_inputs, TF_TYPE
+from occgrid_ism.ros.map_output import MapOutput
 from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper, RUNTIME_PARAMETERS
 from occgrid_ism.ros.parameters import declare
 from occgrid_ism.ros.pose_sources import ROBOT_POSE_TYPES
@@ -50,7 +50,7 @@ class IsmMapper(Node):
             if self.rolling_window else None
         self._published_received = -1
         self._map_publications = 0
-        self.map_pub = self.create_publisher(OccupancyGrid, 'map', MAP_QOS)
+        self.map_output = MapOutput(self, self.full_map_period)
         self.received_pub = self.create_publisher(UInt64, '~/readings_received', MAP_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         self._robot_pose_subscribed = False
@@ -197,16 +197,15 @@ class IsmMapper(Node):
 
     def publish_map(self):
         """
-        Publish the map now.
+        Publish the map now: the full map on ``map``, or the changed cells on ``map_updates``.
 
-        The message takes the grid's publish cache as its data, without a copy: only the cells
-        changed since the last publish are converted (``LogOddsGrid.published_data``).
+        A full map takes the grid's publish cache as its data, without a copy: only the cells
+        changed since the last publish are converted (``LogOddsGrid.published_data``). Which
+        of the two goes out is :class:`~occgrid_ism.ros.map_output.MapOutput`'s choice.
         """
         if self.window is not None:
             self.window.follow()
-        msg = occupancy_grid_msg(self.spec, self.mapper.grid.published_data(),
-                                 self.get_clock().now().to_msg())
-        self.map_pub.publish(msg)
+        self.map_output.publish(self.mapper.grid, self.get_clock().now().to_msg())
         self._publish_received()
         self._map_publications += 1
         self.fusion.dirty = False
@@ -221,9 +220,10 @@ class IsmMapper(Node):
         Timer: publish the map when something changed it, else the count if readings came.
 
         A reading dropped without touching the map republishes ``~/readings_received`` only:
-        the map a subscriber holds is still the current one.
+        the map a subscriber holds is still the current one. A full map or update owed by
+        :meth:`MapOutput.due` (its period, a new subscriber) is published as a change.
         """
-        if self.fusion.dirty:
+        if self.fusion.dirty or self.map_output.due():
             self.publish_map()
         elif self.fusion.counters.received != self._published_received:
             self._publish_received()
@@ -275,7 +275,9 @@ class IsmMapper(Node):
         spec = self.spec
         values = {'map_width': spec.width, 'map_height': spec.height,
                   'map_origin_x': spec.origin_x, 'map_origin_y': spec.origin_y,
-                  'map_converted_cells': self.mapper.grid.converted_cells}
+                  'map_converted_cells': self.mapper.grid.converted_cells,
+                  'map_full_publications': self.map_output.full_maps,
+                  'map_updates': self.map_output.updates}
         if self.window is not None:
             values['window_shifts'] = self.window.shifts
             values['window_positions_refused'] = self.window.refused

@@ -1,14 +1,16 @@
-"""Message <-> core conversions: poses, transforms, stamps, OccupancyGrid."""
+"""Message <-> core conversions: poses, transforms, stamps, OccupancyGrid and its updates."""
 
 from array import array
 import math
 
 from geometry_msgs.msg import Pose
+from map_msgs.msg import OccupancyGridUpdate
 from nav_msgs.msg import OccupancyGrid
+import numpy as np
 from occgrid_ism.geometry.transforms import normalize_quaternion, Transform
 
 __all__ = ['pose_xyyaw', 'planar_pose', 'pose_msg', 'stamp_ns', 'transform_parts',
-           'occupancy_grid_msg']
+           'occupancy_grid_msg', 'occupancy_grid_update_msg']
 
 
 def transform_parts(position, orientation):
@@ -70,5 +72,30 @@ def occupancy_grid_msg(spec, data, stamp):
         return msg
     values = array('b')
     values.frombytes(memoryview(data).cast('B'))     # no intermediate copy of the map
+    msg.data = values
+    return msg
+
+
+def occupancy_grid_update_msg(spec, data, box, stamp):
+    """
+    map_msgs/OccupancyGridUpdate of the cells ``box`` of a grid's int8 ``data``.
+
+    ``data`` holds the grid's ``width * height`` cells row by row (an ``OccupancyGrid.data``);
+    ``box`` is ``(x0, y0, x1, y1)`` in cells, ``x1`` and ``y1`` exclusive. The update carries
+    those cells row by row, as nav2's static layer reads them (``x``, ``y``: the box's corner
+    cell; ``width``, ``height``: its size).
+    """
+    x0, y0, x1, y1 = (int(v) for v in box)
+    if not (0 <= x0 < x1 <= spec.width and 0 <= y0 < y1 <= spec.height):
+        raise ValueError(f'box {box!r} is not a non-empty box of the {spec.width} x '
+                         f'{spec.height} grid')
+    cells = np.frombuffer(data, dtype=np.int8, count=spec.size).reshape(spec.height, spec.width)
+    msg = OccupancyGridUpdate()
+    msg.header.frame_id = spec.frame_id
+    msg.header.stamp = stamp
+    msg.x, msg.y = x0, y0
+    msg.width, msg.height = x1 - x0, y1 - y0
+    values = array('b')
+    values.frombytes(cells[y0:y1, x0:x1].tobytes())
     msg.data = values
     return msg

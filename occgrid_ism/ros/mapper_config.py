@@ -10,7 +10,7 @@ import math
 from types import SimpleNamespace
 
 from occgrid_ism import kernels
-from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.grid.cells import GridSpec, MAP_VALUES
 from occgrid_ism.grid.tiles import TILE_SIZES
 from occgrid_ism.mapping import enable_kernels, ISM_KINDS, OccupancyMapper, STORAGE_KINDS
 from occgrid_ism.model.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
@@ -102,6 +102,15 @@ def declare_mapper(declare):
                            'Sensor positions snap to this fraction of a cell for the footprint '
                            'geometry: 0 (exact, slower for moving sensors) or 0.25-1', 0.0, 1.0)
     c.publish_rate = d('publish_rate', 2.0, 'Map publications per second', 0.01, 100.0)
+    c.map_values = d('map_values', 'trinary', f'Values published on map, one of {MAP_VALUES}: '
+                     "trinary (100 occupied, 0 free, -1 unknown at the saved map's thresholds, "
+                     'what nav2 map_server publishes; a costmap static layer reads 100 as '
+                     'lethal) or probability (round(100 P), for RViz and analysis: a static '
+                     'layer reads every value below 99 as free)')
+    c.full_map_period = d('full_map_period', 0.0,
+                          'Seconds between full maps on map; the publications between them go '
+                          'on map_updates as the box of the changed cells. 0: every '
+                          'publication is a full map', 0.0, 3600.0)
     c.queue_depth = d('queue_depth', 100, 'Readings and poses each input topic holds while the '
                       'mapper is busy (sensor-data QoS otherwise)', 1, 100_000)
     c.stats_period = d('stats_period', 10.0, 'Seconds between counter logs', 0.1, 3600.0)
@@ -142,6 +151,7 @@ def _validate(c):
     _one_of('robot_pose_type', c.robot_pose_type, ('auto', *sorted(ROBOT_POSE_TYPES)))
     _one_of('kernels', c.kernels, KERNELS)
     _one_of('storage', c.storage, STORAGE_KINDS)
+    _one_of('map_values', c.map_values, MAP_VALUES)
     if not (c.position_quantum == 0.0 or c.position_quantum >= 0.25):
         raise ParameterError(f"parameter 'position_quantum' is {c.position_quantum!r}; "
                              'allowed: 0 (exact poses) or [0.25, 1] cells')
@@ -216,7 +226,8 @@ def build_mapper(c):
     mapper = OccupancyMapper(spec, c.ism, c.sectors, c.prior, c.clamp_min, c.clamp_max,
                              c.ring_width or None, position_quantum=c.position_quantum,
                              storage=c.storage, tile_size=c.tile_size, grow=c.grow,
-                             grow_max_side=c.grow_max_side if c.grow else None)
+                             grow_max_side=c.grow_max_side if c.grow else None,
+                             map_values=c.map_values)
     return spec, mapper
 
 
