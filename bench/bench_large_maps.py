@@ -8,6 +8,8 @@ python3 bench/bench_large_maps.py tiles [--size 200] [--resolutions 0.05,0.02]
 python3 bench/bench_large_maps.py shift [--windows 5,10,20] [--resolutions 0.05,0.02]
 python3 bench/bench_large_maps.py node [--size 200] [--resolutions 0.05,0.02]
     [--stores dense,tiled] [--seconds 8] [--core DIR]
+python3 bench/bench_large_maps.py updates [--size 200] [--resolutions 0.05,0.02]
+    [--stores tiled] [--scene corridor_loop|building] [--laps-seconds S] [--map-values trinary]
 
 Every measurement runs in a fresh Python process, so that its peak is its own.
 
@@ -31,6 +33,15 @@ and largest, ms: conversion plus message) and of one more publish with nothing c
 ``shift``: a rolling window of ``w`` x ``w`` m, its publish cache made; time of one shift by
 a cell in x and y, with nothing to flush and with one reading's changes to flush, against one
 reading of the robot's sensors in the window (mean over a lap of the corridor loop).
+
+``updates``: the ``drive`` of one configuration, and at each publication (2 Hz) both messages
+the node can send, built and serialised from the same state: the full ``OccupancyGrid`` and
+the ``map_msgs/OccupancyGridUpdate`` of the box of the cells changed since the publication
+before (``take_changed_box``). Columns: bytes of each serialised message (mean, largest), CPU
+per publication (ms: message built and serialised; the conversion both share, ``conv``, apart),
+cells of the update's box (mean), and the mean bytes per publication of the node's mix with
+``full_map_period`` 5 s (a full map every tenth publication, updates between; the catch-up
+update left out). ``--laps-seconds`` stops the drive after that much simulated time.
 
 ``node``: the whole ``ism_mapper`` process on a ``size`` m map with one sensor (the paper's,
 15 degrees, 10 m) on a pose topic exploring a few metres (readings at 50 Hz, publish at 2 Hz,
@@ -164,6 +175,85 @@ def _drive_child(a):
         'publish_ms_max': 1e3 * float(np.max(publishes)),
         'converted_mean': float(np.mean(converted)), 'idle_ms': 1e3 * idle,
         'idle_cells': idle_cells, 'publishes': len(publishes)}))
+
+
+def _updates_child(a):
+    import numpy as np
+    from occgrid_ism.grid.cells import GridSpec
+    from occgrid_ism.mapping import OccupancyMapper
+    from occgrid_ism.ros.conversions import occupancy_grid_msg, occupancy_grid_update_msg
+    from occgrid_ism.sim.robot import BasePose, PathFollower, Robot
+    from rclpy.serialization import serialize_message
+    from builtin_interfaces.msg import Time
+    scene, waypoints, speed, centre = _scene(a.scene, a.size)
+    n = int(round(a.size / a.resolution))
+    spec = GridSpec(a.resolution, n, n, centre[0] - a.size / 2.0, centre[1] - a.size / 2.0)
+    mapper = OccupancyMapper(spec, storage=a.store, tile_size=a.tile_size,
+                             map_values=a.map_values)
+    ring = _ring()
+    for sensor in ring:
+        mapper.prepare_discs(sensor.model)
+    grid = mapper.grid
+    grid.published_data()
+    grid.take_changed_box()
+    stamp = Time()
+    serialize_message(occupancy_grid_msg(grid.spec, grid.published_data(), stamp))   # warm
+    robot = Robot(scene, PathFollower(waypoints, speed, 1.5, loop=True, laps=1), ring, rng=0,
+                  tf_rate=2.0, ring_width=a.resolution, rays=512)
+    models = {s.name: s.model for s in ring}
+    conv, full_ms, full_bytes, upd_ms, upd_bytes, upd_cells = [], [], [], [], [], []
+    for event in robot.events():
+        if event.stamp > a.laps_seconds:
+            break
+        if isinstance(event, BasePose):
+            start = time.process_time()
+            data = grid.published_data()
+            box = grid.take_changed_box()
+            conv.append(time.process_time() - start)
+            start = time.process_time()
+            full_bytes.append(len(serialize_message(occupancy_grid_msg(grid.spec, data,
+                                                                       stamp))))
+            full_ms.append(time.process_time() - start)
+            if box is not None:
+                start = time.process_time()
+                upd_bytes.append(len(serialize_message(occupancy_grid_update_msg(
+                    grid.spec, data, box, stamp))))
+                upd_ms.append(time.process_time() - start)
+                upd_cells.append((box[2] - box[0]) * (box[3] - box[1]))
+            continue
+        if math.isfinite(event.z):
+            mapper.integrate(models[event.sensor], event.pose, event.z)
+    mix = (np.mean(full_bytes) + 9 * np.mean(upd_bytes)) / 10
+    print(json.dumps({
+        'store': a.store, 'size': a.size, 'resolution': a.resolution, 'cells': spec.size,
+        'publications': len(conv), 'updates': len(upd_bytes),
+        'conv_ms': 1e3 * float(np.mean(conv)),
+        'full_bytes': float(np.mean(full_bytes)), 'full_bytes_max': float(np.max(full_bytes)),
+        'full_ms': 1e3 * float(np.mean(full_ms)), 'full_ms_max': 1e3 * float(np.max(full_ms)),
+        'upd_bytes': float(np.mean(upd_bytes)), 'upd_bytes_max': float(np.max(upd_bytes)),
+        'upd_ms': 1e3 * float(np.mean(upd_ms)), 'upd_ms_max': 1e3 * float(np.max(upd_ms)),
+        'upd_cells': float(np.mean(upd_cells)), 'mix_bytes': float(mix),
+        'peak': peak_mb()}))
+
+
+def _updates(a):
+    print(f'scene {a.scene}, first {a.laps_seconds:g} s of a lap; 12 sensors; publish at 2 Hz; '
+          f'map_values {a.map_values}; full map and update serialised at every publication')
+    print(f'{"store":<6} {"size":>4} {"res":>5} {"cells":>11} {"pubs":>4} {"conv":>5} '
+          f'{"full MB":>7} {"full ms":>7} {"max":>6} {"upd kB":>7} {"max":>7} {"upd ms":>6} '
+          f'{"max":>5} {"box cells":>9} {"mix kB":>7} {"peak":>6}')
+    for resolution in _floats(a.resolutions):
+        for store in a.stores.split(','):
+            r = _run_child(['_updates', '--size', str(a.size), '--resolutions', str(resolution),
+                            '--stores', store, '--tile-size', str(a.tile_size), '--scene',
+                            a.scene, '--laps-seconds', str(a.laps_seconds), '--map-values',
+                            a.map_values])
+            print(f'{store:<6} {a.size:>4g} {resolution:>5g} {r["cells"]:>11,} '
+                  f'{r["publications"]:>4} {r["conv_ms"]:>5.1f} {r["full_bytes"] / _MB:>7.1f} '
+                  f'{r["full_ms"]:>7.1f} {r["full_ms_max"]:>6.1f} '
+                  f'{r["upd_bytes"] / 1024:>7.1f} {r["upd_bytes_max"] / 1024:>7.1f} '
+                  f'{r["upd_ms"]:>6.2f} {r["upd_ms_max"]:>5.1f} {r["upd_cells"]:>9,.0f} '
+                  f'{r["mix_bytes"] / 1024:>7.0f} {r["peak"]:>4.0f}MB', flush=True)
 
 
 def _run_child(argv, env=None):
@@ -389,8 +479,8 @@ def _floats(text):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
-    parser.add_argument('mode', choices=('drive', 'tiles', 'shift', 'node', '_drive',
-                                         '_shift'))
+    parser.add_argument('mode', choices=('drive', 'tiles', 'shift', 'node', 'updates',
+                                         '_drive', '_shift', '_updates'))
     parser.add_argument('--sizes', default='20,100,200', help='map sides, metres')
     parser.add_argument('--size', type=float, default=200.0, help='map side (tiles, node)')
     parser.add_argument('--resolutions', default='0.05,0.02', help='cell edges, metres')
@@ -404,15 +494,24 @@ def main():
     parser.add_argument('--windows', default='5,10,20', help='rolling window sides, metres')
     parser.add_argument('--seconds', type=float, default=8.0, help='node: seconds of readings')
     parser.add_argument('--core', default='', help='node: run the package from this directory')
+    parser.add_argument('--laps-seconds', type=float, default=math.inf,
+                        help='updates: simulated seconds of the lap driven')
+    parser.add_argument('--map-values', default='trinary', help='updates: published values')
     a = parser.parse_args()
     if a.mode == '_drive':
         a.size, a.resolution, a.store = float(a.sizes), float(a.resolutions), a.stores
         _drive_child(a)
+    elif a.mode == '_updates':
+        a.resolution, a.store = float(a.resolutions), a.stores
+        _updates_child(a)
     elif a.mode == '_shift':
         a.window, a.resolutions_one = float(a.windows), float(a.resolutions)
         _shift_child(a)
     else:
-        {'drive': _drive, 'tiles': _tiles, 'shift': _shift, 'node': _node}[a.mode](a)
+        if a.mode == 'updates' and a.stores == 'dense,tiled':
+            a.stores = 'tiled'
+        {'drive': _drive, 'tiles': _tiles, 'shift': _shift, 'node': _node,
+         'updates': _updates}[a.mode](a)
 
 
 if __name__ == '__main__':

@@ -129,7 +129,7 @@ class StaticLayerLike:
             self.buffered = msg
 
     def incoming_update(self, msg):
-        """Write an update into the layer at once, unless it lies outside it or in another frame."""
+        """Write an update into the layer at once, unless outside it or in another frame."""
         height, width = self.grid.shape if self.grid is not None else (0, 0)
         if (msg.y < 0 or height < msg.y + msg.height or msg.x < 0 or
                 width < msg.x + msg.width or msg.header.frame_id != self.frame):

@@ -11,8 +11,9 @@ SPEC = GridSpec(0.1, 37, 21, -1.0, 2.0)
 CLAMPS = (0.12, 0.97)
 
 STORAGES = {
-    'dense': lambda: LogOddsGrid(SPEC, *CLAMPS),
-    'tiled': lambda: TiledLogOddsGrid(SPEC, *CLAMPS, tile_size=8),
+    'dense': lambda values='probability': LogOddsGrid(SPEC, *CLAMPS, map_values=values),
+    'tiled': lambda values='probability': TiledLogOddsGrid(SPEC, *CLAMPS, tile_size=8,
+                                                           map_values=values),
 }
 
 
@@ -117,3 +118,41 @@ def test_observe_false_leaves_marks_and_reset_forgets_everything(grid):
     assert np.all(grid.probability() == 0.5)
     assert np.all(np.frombuffer(grid.published_data(), np.int8) == -1)
     assert set(grid.memory()) >= {'cells', 'cache'}
+
+
+@pytest.mark.parametrize('storage', sorted(STORAGES))
+@pytest.mark.parametrize('values', ['probability', 'trinary'])
+def test_published_values_and_the_changed_box(storage, values):
+    """
+    The publish cache holds the chosen values, and the box is that of the changed cells.
+
+    Trinary values are the saved pair's classes of ``rint(100 P)``: above 65 occupied (100),
+    below 19.6 free (0), else unknown (-1); occupancy_data and known stay those of P.
+    """
+    grid = STORAGES[storage](values)
+    ref = Reference()
+    before = np.frombuffer(grid.published_data(), np.int8).copy()
+    assert grid.take_changed_box() is None
+    for gx, gy, llr in _readings(11, count=30):
+        grid.update(_cells(grid, gx, gy), llr)
+        ref.update(gy * SPEC.width + gx, llr)
+        p = np.where(ref.known(), np.rint(100.0 * ref.probability()), -1)
+        expected = p if values == 'probability' else np.where(
+            p > 65, 100, np.where((p >= 0) & (p < 19.6), 0, -1))
+        published = np.frombuffer(grid.published_data(), np.int8).copy()
+        assert np.array_equal(published, expected)
+        assert np.array_equal(grid.occupancy_data(), p)
+        assert np.array_equal(grid.known(), ref.known())
+        rows, cols = np.divmod(np.flatnonzero(published != before), SPEC.width)
+        box = grid.take_changed_box()
+        if rows.size == 0:
+            assert box is None
+        else:
+            assert box == (cols.min(), rows.min(), cols.max() + 1, rows.max() + 1)
+        assert grid.take_changed_box() is None, 'taken once'
+        before = published
+    gx, gy, llr = next(_readings(12))
+    grid.update(_cells(grid, gx, gy), np.full(len(gx), 3.0))
+    grid.published_data()
+    grid.reset()
+    assert grid.take_changed_box() is None, 'a reset changes every cell: no box says it'

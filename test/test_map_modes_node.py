@@ -94,6 +94,7 @@ class _Harness:
 def _window_params(**extra):
     params = {'resolution': 0.05, 'width': 80, 'height': 60, 'origin': [-2.0, -1.5],
               'prior': 0.05, 'publish_rate': 20.0, 'rolling_window': True,
+              'map_values': 'probability',
               'recentre_distance': 0.3, 'sensors.names': ['front'],
               'sensors.front.topic': 'front_range', 'sensors.front.preset': 'generic'}
     params.update(extra)
@@ -169,6 +170,7 @@ def test_a_rolling_window_with_fixed_sensors_still_follows_the_robot_in_tf():
 def _grow_params(**extra):
     params = {'resolution': 0.05, 'width': 40, 'height': 40, 'origin': [0.0, 0.0],
               'prior': 0.05, 'publish_rate': 20.0, 'storage': 'tiled', 'tile_size': 16,
+              'map_values': 'probability',
               'grow': True, 'sensors.names': ['front'], 'sensors.front.topic': 'front_range',
               'sensors.front.preset': 'generic', 'sensors.front.pose_topic': 'front_pose'}
     params.update(extra)

@@ -30,6 +30,7 @@ def _params(tmp_path, **extra):
     values = {
         'resolution': 0.05, 'width': 60, 'height': 100, 'origin': [-1.5, 0.0],
         'prior': 0.05, 'fuse_misses': True, 'publish_rate': 20.0,
+        'map_values': 'probability',      # the fused probabilities, checked against the core
         'map_path': str(tmp_path / 'saved'),
         'sensors.names': ['front'], 'sensors.front.topic': 'front_range',
         'sensors.front.preset': 'generic', 'sensors.front.pose': list(POSE),

@@ -363,3 +363,114 @@ def test_without_a_period_every_publication_is_a_full_map():
         assert output.publish(mapper.grid, stamp) == 'map'
     assert updates.sent == [] and len(maps.sent) == 4
     np.testing.assert_array_equal(_data(maps.sent[-1]), _published(mapper))
+
+
+# -- over DDS, the installed node ---------------------------------------------------------------
+
+_NODE_PARAMS = """
+ism_mapper:
+  ros__parameters:
+    resolution: 0.05
+    width: 120
+    height: 100
+    origin: [-1.0, -2.5]
+    publish_rate: 10.0
+    full_map_period: 1.0
+    sensors:
+      names: [left, right]
+      left: {topic: left_range, preset: generic, pose: [0.0, 0.3, 0.3]}
+      right: {topic: right_range, preset: generic, pose: [0.0, -0.3, -0.3]}
+"""
+
+
+@pytest.mark.process
+@pytest.mark.slow
+def test_the_node_publishes_trinary_maps_and_updates_a_static_layer_follows(tmp_path):
+    """
+    The installed ism_mapper with its default map_values, read as nav2's static layer reads it.
+
+    The map is subscribed as the static layer does (transient local), its updates with the
+    system default QoS (volatile, reliable); full maps are kept for a 1 Hz costmap update.
+    """
+    import signal
+    import subprocess
+
+    from ament_index_python.packages import get_package_prefix
+    from map_msgs.msg import OccupancyGridUpdate
+    from nav_msgs.msg import OccupancyGrid
+    import rclpy
+    from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data,
+                           qos_profile_system_default, QoSProfile, ReliabilityPolicy)
+    from ros_helpers import ros_context, spin_until
+    from sensor_msgs.msg import Range
+
+    params = tmp_path / 'mapper.yaml'
+    params.write_text(_NODE_PARAMS)
+    exe = os.path.join(get_package_prefix('occgrid_ism'), 'lib', 'occgrid_ism', 'ism_mapper')
+    proc = subprocess.Popen([exe, '--ros-args', '--params-file', str(params)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        with ros_context() as (context, executor):
+            node = rclpy.create_node('static_layer_like', context=context)
+            executor.add_node(node)
+            nav2, updates_only = StaticLayerLike(), StaticLayerLike(buffer_maps=False)
+            maps, updates = [], []
+
+            def on_map(msg):
+                maps.append(msg)
+                nav2.incoming_map(msg)
+                if updates_only.grid is None:
+                    updates_only.incoming_map(msg)
+
+            def on_update(msg):
+                updates.append(msg)
+                nav2.incoming_update(msg)
+                updates_only.incoming_update(msg)
+
+            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                 reliability=ReliabilityPolicy.RELIABLE)
+            node.create_subscription(OccupancyGrid, 'map', on_map, latched)
+            node.create_subscription(OccupancyGridUpdate, 'map_updates', on_update,
+                                     qos_profile_system_default)
+            node.create_timer(1.0, nav2.update_bounds)
+            pubs = [node.create_publisher(Range, topic, qos_profile_sensor_data)
+                    for topic in ('left_range', 'right_range')]
+            assert spin_until(executor, lambda: maps and all(
+                p.get_subscription_count() > 0 for p in pubs), timeout=30)
+            spin_until(executor, lambda: False, 1.0)        # best effort: both sides matched
+            msg = Range(field_of_view=math.radians(20), min_range=0.1, max_range=4.0)
+            msg.radiation_type = Range.INFRARED
+            for k in range(40):
+                msg.range = 1.0 + 0.05 * k
+                msg.header.stamp = node.get_clock().now().to_msg()
+                pubs[k % 2].publish(msg)
+                spin_until(executor, lambda: False, 0.05)
+            assert spin_until(executor, lambda: len(updates) >= 3, timeout=10)
+            # Once the readings stop, the last full map is the map; both layers hold it.
+            spin_until(executor, lambda: False, 3.5)
+
+            def latest():
+                return np.asarray(maps[-1].data, dtype=np.int8).reshape(100, 120)
+
+            spin_until(executor, lambda: nav2.buffered is None and np.array_equal(
+                nav2.grid, latest()) and np.array_equal(updates_only.grid, latest()),
+                timeout=10)
+            final = latest()
+            np.testing.assert_array_equal(nav2.grid, final)
+            np.testing.assert_array_equal(updates_only.grid, final)
+            assert updates_only.maps == 1 and updates_only.ignored_updates == 0
+            assert nav2.ignored_updates == 0
+            values = set(np.unique(np.concatenate(
+                [np.asarray(m.data, dtype=np.int8) for m in maps + updates])))
+            assert values == {-1, 0, 100}, values
+            costs = interpret_value(final)
+            assert (costs == LETHAL_OBSTACLE).sum() > 3 and (final == 0).sum() > 100
+            for update in updates:
+                assert update.header.frame_id == 'map'
+                assert update.width * update.height < 120 * 100
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()

@@ -31,6 +31,9 @@ class LogOddsStorage(Protocol):
     layout: int
     #: Cells the last :meth:`published_data` converted.
     converted_cells: int
+    #: What :meth:`published_data` holds: ``probability`` or ``trinary`` values
+    #: (:data:`~occgrid_ism.grid.cells.MAP_VALUES`).
+    map_values: str
     #: Log-odds clamps (``logit(clamp_min)``, ``logit(clamp_max)``).
     log_odds_min: float
     log_odds_max: float
@@ -55,6 +58,9 @@ class LogOddsStorage(Protocol):
 
     def published_data(self):
         """Return the publish cache, ``OccupancyGrid.data`` of every cell, brought up to date."""
+
+    def take_changed_box(self):
+        """Return the box of the published cells changed since the last call (or None)."""
 
     def count_observed(self):
         """Count the cells marked observed."""

@@ -18,7 +18,8 @@ applies an update at once but keeps a full map for its next costmap update, so u
 arrive between the two are lost under it; and a consumer of the updates alone never sees the
 cells that changed in a full map's publication. The first update at least
 :data:`CATCH_UP_DELAY` seconds after a full map therefore holds every cell changed in and since
-that map's publication (unless the map was a reset or a change of geometry).
+the publication of the oldest full map that no such update followed yet (since the last reset
+or change of geometry, at most).
 
 Both topics have nav2's QoS for a map and its updates (reliable, transient local, depth 1).
 """
@@ -67,8 +68,8 @@ class MapOutput:
         self.update_cells = 0
         self._full = None             # (time, generation, layout, spec) of the last full map
         self._since_full = None       # box of the cells changed since then
-        self._catch_up_due = False    # whether the catch-up update is still owed
-        self._catch_up = None         # its box: the cells changed in and since the full map
+        self._catch_up = None         # box owed to consumers of updates (see publish)
+        self._catch_up_at = None      # when it is due; None while nothing is owed
         self._subscribers = 0
         self._joined = False          # whether a subscriber of the map appeared since then
 
@@ -93,7 +94,7 @@ class MapOutput:
         elapsed = self._clock() - self._full[0]
         if self._since_full is not None and (self._joined or elapsed >= self.full_map_period):
             return True
-        return self._catch_up is not None and self._catch_up_due and elapsed >= CATCH_UP_DELAY
+        return self._catch_up is not None and self._clock() >= self._catch_up_at
 
     def publish(self, grid, stamp):
         """
@@ -116,18 +117,24 @@ class MapOutput:
             self.map_pub.publish(occupancy_grid_msg(spec, data, stamp))
             self._full = (now,) + state
             self._since_full, self._joined = None, False
-            # A consumer of the updates has the cells this map changed only from the catch-up
-            # update; after a reset or a change of geometry it needs this map anyway.
-            self._catch_up_due = self.full_map_period > 0.0
-            self._catch_up = box if same_geometry else None
+            if self.full_map_period > 0.0:
+                # A consumer of the updates has the cells this map changed only from the
+                # catch-up update, due CATCH_UP_DELAY after the oldest full map it has not
+                # followed yet. After a reset or a change of geometry it needs this map anyway.
+                if not same_geometry:
+                    self._catch_up, self._catch_up_at = None, now + CATCH_UP_DELAY
+                else:
+                    self._catch_up = union_box(self._catch_up, box)
+                    if self._catch_up_at is None:
+                        self._catch_up_at = now + CATCH_UP_DELAY
             self.full_maps += 1
             return 'map'
         self._since_full = changed
         send = box
-        if self._catch_up_due:
+        if self._catch_up_at is not None:
             self._catch_up = union_box(self._catch_up, box)
-            if now - self._full[0] >= CATCH_UP_DELAY:
-                send, self._catch_up, self._catch_up_due = self._catch_up, None, False
+            if now >= self._catch_up_at:
+                send, self._catch_up, self._catch_up_at = self._catch_up, None, None
         if send is None:
             return None
         self.update_pub.publish(occupancy_grid_update_msg(spec, data, send, stamp))
