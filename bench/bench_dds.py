@@ -119,7 +119,7 @@ class Observer:
         self.node = rclpy.create_node('m16_load_observer')
         self.reports = []
         self.maps = []
-        self.node.create_subscription(DiagnosticArray, 'diagnostics', self._on_diag, 100)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.node.create_subscription(OccupancyGrid, 'map', self._on_map, qos)
 

@@ -120,7 +120,7 @@ def robot_config():
 def robot_resolution():
     """Return the cell size of config/robot.yaml (the robot demo's mapper)."""
     with open(os.path.join(ROOT, 'config', 'robot.yaml')) as f:
-        return float(yaml.safe_load(f)['ism_mapper']['ros__parameters']['resolution'])
+        return float(yaml.safe_load(f)['/**/ism_mapper']['ros__parameters']['resolution'])
 
 
 def scene_grid(scene, resolution):

@@ -9,7 +9,7 @@
 # publication, which happens only when something changed. Set grow: true to start from a
 # small map that grows by whole tiles as the robot reaches beyond it (republished with its
 # new origin and size), up to grow_max_side cells a side. Sensors as in config/robot.yaml.
-ism_mapper:
+/**/ism_mapper:
   ros__parameters:
     frame_id: map
     resolution: 0.05

@@ -1,6 +1,6 @@
 # ism_mapper for the built-in demo: the paper's section VI experiment (scan_simulator.yaml).
 # ros2 run occgrid_ism ism_mapper --ros-args --params-file config/mapper.yaml
-ism_mapper:
+/**/ism_mapper:
   ros__parameters:
     frame_id: map
     resolution: 0.02          # metres, the paper's 2 cm cells

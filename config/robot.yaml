@@ -8,7 +8,7 @@
 #
 # It matches config/robot_simulator.yaml (a ring of 12 sensors on the apartment scene):
 # frames tr_000 ... tof_330 under base_link, topics <sensor>/range.
-ism_mapper:
+/**/ism_mapper:
   ros__parameters:
     frame_id: map
     resolution: 0.05          # metres: 5 cm cells, 13 m x 9 m below

@@ -10,7 +10,7 @@
 # OccupancyGrid carries the window's origin at that moment. A shift costs one pass over the
 # window's arrays (240 x 240 cells: well under one reading; BENCHMARKS.md). Readings reaching
 # past the window's edge update the cells inside it only, as a fixed map's edge does.
-ism_mapper:
+/**/ism_mapper:
   ros__parameters:
     frame_id: map
     resolution: 0.05

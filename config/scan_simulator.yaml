@@ -1,5 +1,5 @@
 # scan_simulator for the built-in demo: the paper's section VI sweep.
-scan_simulator:
+/**/scan_simulator:
   ros__parameters:
     scene_file: ''            # empty = config/scenes/paper_two_targets.yaml
     frame_id: map

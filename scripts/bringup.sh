@@ -59,11 +59,11 @@ if [ "$robot" = 1 ]; then
     mapper_params="${robot_params:-$share/config/robot.yaml}"
     # The grid covers the scene's bounds, at the resolution of the mapper's parameter file.
     read -r grid_origin grid_width grid_height < <(python3 - "$scene" "$mapper_params" <<'PY'
-import math, sys, yaml
+import math, sys
+from occgrid_ism.ros.parameter_files import load_parameters
 from occgrid_ism.sim.scene import load_scene
 x0, y0, x1, y1 = load_scene(sys.argv[1]).bounds
-with open(sys.argv[2]) as f:
-    res = yaml.safe_load(f)['ism_mapper']['ros__parameters'].get('resolution', 0.02)
+res = load_parameters([sys.argv[2]]).get('resolution', 0.02)
 print(f'[{x0},{y0}]', math.ceil((x1 - x0) / res), math.ceil((y1 - y0) / res))
 PY
     )

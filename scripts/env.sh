@@ -149,7 +149,7 @@ _ogi_tf2_msgs() {
 _ogi_build() {
   local stamp="$OCCGRID_ISM_ROOT/install/.occgrid_ism_sources" want
   want="$(cd "$OCCGRID_ISM_ROOT" && _ogi_hash package.xml setup.py setup.cfg resource/* \
-    $(find occgrid_ism config -type f \( -name '*.py' -o -name '*.yaml' \) | sort))"
+    $(find occgrid_ism config launch -type f \( -name '*.py' -o -name '*.yaml' \) | sort))"
   if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ] \
       || [ ! -f "$OCCGRID_ISM_ROOT/install/setup.bash" ]; then
     _ogi_log "colcon build"

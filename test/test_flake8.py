@@ -16,6 +16,6 @@ def test_flake8():
     # started DDS threads can deadlock.
     done = subprocess.run([sys.executable, '-c', 'import sys; from ament_flake8.main import main;'
                            ' sys.exit(main(sys.argv[1:]))', 'occgrid_ism', 'test', 'bench',
-                           'scripts', 'setup.py'], cwd=ROOT, capture_output=True, text=True,
-                          timeout=110)
+                           'scripts', 'launch', 'setup.py'], cwd=ROOT, capture_output=True,
+                          text=True, timeout=110)
     assert done.returncode == 0, 'code style errors / warnings:\n' + done.stdout + done.stderr

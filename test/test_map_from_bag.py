@@ -414,7 +414,7 @@ def _simulator(context, namespace, readings):
     from occgrid_ism.nodes.scan_simulator import ScanSimulator
     from rclpy.parameter import Parameter
     with open(os.path.join(ROOT, 'config', 'scan_simulator.yaml')) as f:
-        values = yaml.safe_load(f)['scan_simulator']['ros__parameters']
+        values = yaml.safe_load(f)['/**/scan_simulator']['ros__parameters']
     values.update(sweeps=1, steps=readings, rate=20.0, wait_for_subscribers=False)
     return ScanSimulator(context=context, namespace=namespace, parameter_overrides=[
         Parameter(name, value=value) for name, value in values.items()])
@@ -443,7 +443,7 @@ def test_offline_map_of_a_recorded_run_equals_the_live_map(tmp_path):
     namespace = f'/bag_test_{uuid.uuid4().hex[:8]}'
     readings = 16
     with open(os.path.join(ROOT, 'config', 'mapper.yaml')) as f:
-        mapper_params = yaml.safe_load(f)['ism_mapper']['ros__parameters']
+        mapper_params = yaml.safe_load(f)['/**/ism_mapper']['ros__parameters']
     mapper_params.update(map_path=str(tmp_path / 'online'), save_on_shutdown=True,
                          publish_rate=20.0)
     mapper_file = tmp_path / 'mapper.yaml'

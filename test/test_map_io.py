@@ -115,6 +115,26 @@ def test_thresholds_map_server_would_misread_are_refused(tmp_path, kwargs, name)
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize('umask', [0o022, 0o027, 0o002], ids=['022', '027', '002'])
+def test_saved_files_get_the_mode_open_would_give_them(tmp_path, umask):
+    """Readable by map_server run as another user: the mode open() gives, not mkstemp's 0600."""
+    old = os.umask(umask)
+    try:
+        with open(tmp_path / 'reference', 'wb'):
+            pass
+        paths = _save('grid', str(tmp_path / 'map'), _grid())
+    finally:
+        os.umask(old)
+    want = os.stat(tmp_path / 'reference').st_mode & 0o7777
+    assert want == 0o666 & ~umask
+    for path in paths:
+        assert os.stat(path).st_mode & 0o7777 == want, path
+    # A file saved again keeps the mode it was given, as open() on an existing file does.
+    os.chmod(paths[0], 0o640)
+    _save('grid', str(tmp_path / 'map'), _grid(3, GridSpec(0.05, 30, 20)))
+    assert os.stat(paths[0]).st_mode & 0o7777 == 0o640
+
+
 def test_save_creates_missing_directories(tmp_path):
     path = str(tmp_path / 'not' / 'yet' / 'there' / 'map')
     grid = _grid()

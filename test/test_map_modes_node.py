@@ -12,7 +12,7 @@ from occgrid_ism.model.presets import preset
 from occgrid_ism.nodes.ism_mapper import IsmMapper
 from occgrid_ism.ros.conversions import pose_msg
 from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper
-from occgrid_ism.ros.parameter_files import FileParameters
+from occgrid_ism.ros.parameter_files import FileParameters, load_parameters
 from occgrid_ism.ros.parameters import ParameterError
 from occgrid_ism.ros.qos import MAP_QOS, TF_QOS, TF_STATIC_QOS
 import pytest
@@ -24,7 +24,6 @@ from ros_helpers import ros_context, spin_until
 from sensor_msgs.msg import Range
 from std_msgs.msg import UInt64
 from tf2_msgs.msg import TFMessage
-import yaml
 
 pytestmark = pytest.mark.ros
 
@@ -213,8 +212,7 @@ def test_a_growing_map_is_republished_with_its_new_origin_and_size_only_when_cha
 
 @pytest.mark.parametrize('name', ['rolling.yaml', 'building.yaml'])
 def test_the_config_files_of_the_modes_load(name):
-    with open(os.path.join(ROOT, 'config', name)) as f:
-        values = yaml.safe_load(f)['ism_mapper']['ros__parameters']
+    values = load_parameters([os.path.join(ROOT, 'config', name)])
     declare = FileParameters(values)
     config = declare_mapper(declare)
     assert declare.unknown() == []

@@ -4,10 +4,9 @@ import math
 import os
 
 from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper
-from occgrid_ism.ros.parameter_files import FileParameters
+from occgrid_ism.ros.parameter_files import FileParameters, load_parameters
 from occgrid_ism.ros.parameters import ParameterError
 import pytest
-import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -17,8 +16,7 @@ def _config(values):
 
 
 def test_the_demo_parameter_file_gives_its_sensor_and_grid():
-    with open(os.path.join(ROOT, 'config', 'mapper.yaml')) as f:
-        values = yaml.safe_load(f)['ism_mapper']['ros__parameters']
+    values = load_parameters([os.path.join(ROOT, 'config', 'mapper.yaml')])
     declare = FileParameters(values)
     config = declare_mapper(declare)
     assert declare.unknown() == []

@@ -68,12 +68,11 @@ class _Harness:
         assert spin_until(executor, lambda: self.pub.get_subscription_count() > 0)
 
     def send(self, *msgs):
-        fused = self.mapper.stats()['fused']
-        dropped = self.dropped()
+        received = self.mapper.stats()['received']
         for msg in msgs:
             self.pub.publish(msg)
-        assert spin_until(self.executor, lambda: self.mapper.stats()['fused'] + self.dropped()
-                          >= fused + dropped + len(msgs))
+        assert spin_until(self.executor, lambda: self.mapper.stats()['received']
+                          >= received + len(msgs))
 
     def pose_publisher(self, topic='front_pose', msg_type=PoseStamped):
         """Publish poses on ``topic``, once the mapper listens there."""
@@ -252,7 +251,7 @@ def test_diagnostics_report_counters_and_latency(tmp_path):
 def _check_diagnostics(harness):
     from diagnostic_msgs.msg import DiagnosticArray
     reports = []
-    harness.peer.create_subscription(DiagnosticArray, 'diagnostics', reports.append, 10)
+    harness.peer.create_subscription(DiagnosticArray, '/diagnostics', reports.append, 10)
     stamp = harness.peer.get_clock().now().to_msg()
     harness.send(_range(2.0, stamp=stamp), _range(1.5, stamp=stamp), _range(math.nan))
     harness.mapper.publish_diagnostics()
@@ -261,7 +260,7 @@ def _check_diagnostics(harness):
     status = [r.status[0] for r in reports
               if 'latency_samples' in {kv.key for kv in r.status[0].values}][-1]
     values = {kv.key: kv.value for kv in status.values}
-    assert status.name == 'ism_mapper: fusion'
+    assert status.name == '/ism_mapper: fusion'
     assert values['readings_fused'] == '2' and values['readings_dropped'] == '1'
     assert values['dropped_invalid'] == '1' and values['latency_samples'] == '2'
     # Stamped just before sending, fused within the test's own spinning: well under 5 s.
@@ -342,7 +341,7 @@ def test_odd_stamps_stay_out_of_the_latency_figures(tmp_path):
     with ros_context() as (context, executor):
         h = _Harness(context, executor, _params(tmp_path, diagnostics_period=3600.0))
         reports = []
-        h.peer.create_subscription(DiagnosticArray, 'diagnostics', reports.append, 10)
+        h.peer.create_subscription(DiagnosticArray, '/diagnostics', reports.append, 10)
         now = h.peer.get_clock().now()
         future = (now + rclpy_duration(30.0)).to_msg()
         h.send(_range(2.0), _range(2.0, stamp=future), _range(2.0, stamp=now.to_msg()))

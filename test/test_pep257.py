@@ -7,5 +7,5 @@ import pytest
 @pytest.mark.linter
 @pytest.mark.pep257
 def test_pep257():
-    rc = main(argv=['occgrid_ism', 'test', 'bench', 'scripts'])
+    rc = main(argv=['occgrid_ism', 'test', 'bench', 'scripts', 'launch'])
     assert rc == 0, 'Found code style errors / warnings'

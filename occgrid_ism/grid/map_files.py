@@ -71,17 +71,47 @@ def trinary_image(data, occupied_thresh=OCCUPIED_THRESH, free_thresh=FREE_THRESH
     return lut[data.view(np.uint8)]
 
 
+def _umask():
+    """Return the process's umask (from /proc where it shows it, else set and restored)."""
+    try:
+        with open('/proc/self/status') as f:
+            for line in f:
+                if line.startswith('Umask:'):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _file_mode(path):
+    """
+    Mode a file written at ``path`` gets, as ``open(path, 'wb')`` would give it.
+
+    The mode of the file it replaces, or for a new file ``0o666`` less the umask (0644 with
+    the usual umask 022): readable by map_server and other users, not the ``0o600`` of a
+    temporary file.
+    """
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except OSError:
+        return 0o666 & ~_umask()
+
+
 def _write_temp(path, chunks):
     """
     Write the byte strings of ``chunks`` to a new temporary file beside ``path``; its name.
 
-    The file is flushed and synced; on any failure it is removed and the error raised.
+    The file gets the mode ``path`` would get from ``open()`` (:func:`_file_mode`), and is
+    flushed and synced; on any failure it is removed and the error raised.
     """
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path) + '.',
                                suffix='.tmp')
     try:
         with os.fdopen(fd, 'wb') as f:
+            os.fchmod(f.fileno(), _file_mode(path))
             for chunk in chunks:
                 f.write(chunk)
             f.flush()

@@ -8,16 +8,20 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from occgrid_ism.grid.map_files import save_grid
 from occgrid_ism.ros.conversions import occupancy_grid_msg
-from occgrid_ism.ros.diagnostics import fusion_status
+from occgrid_ism.ros.diagnostics import fusion_status, stats_lines
 from occgrid_ism.ros.inputs import mapper_inputs, TF_TYPE
-from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper, RUNTIME_PARAMETERS
-from occgrid_ism.ros.parameters import declare
+from occgrid_ism.ros.mapper_config import (build_mapper, declare_mapper, RUNTIME_PARAMETERS,
+                                           unknown_error, unknown_hint, unknown_parameters)
+from occgrid_ism.ros.parameter_files import (file_sections, flatten_parameters,
+                                             parameter_file_paths, ParameterFileError)
+from occgrid_ism.ros.parameters import declare, ParameterError
 from occgrid_ism.ros.pose_sources import ROBOT_POSE_TYPES
 from occgrid_ism.ros.qos import MAP_QOS, sensor_qos, TF_QOS, TF_STATIC_QOS
 from occgrid_ism.ros.range_fusion import RangeFusion
 from occgrid_ism.ros.spin import run_node
 from occgrid_ism.ros.window import FOLLOW_PERIOD, WindowFollower
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import UInt64
@@ -35,13 +39,43 @@ _MESSAGE_CLASSES = {'sensor_msgs/msg/Range': Range, TF_TYPE: TFMessage,
 #: QoS of the input kinds: sensor data (a queue of queue_depth), and tf2_ros's for TF.
 _INPUT_QOS = {'tf': TF_QOS, 'tf_static': TF_STATIC_QOS}
 
+#: Seconds with use_sim_time true and no /clock message before the node warns (once).
+CLOCK_WAIT = 3.0
+
+#: What a parameter the node cannot apply while it runs says of itself (descriptor).
+FIXED_CONSTRAINT = ('read-only while the node runs: the grid, the sensors and their footprints '
+                    'are built from it at start-up; set it in the parameter file or with -p')
+
+
+def _fixed_reason(name):
+    """Why the running node refuses to set ``name``, and what it can set."""
+    return (f'{name} is read-only while the node runs: the grid, the sensors and their '
+            'footprints are built from it at start-up; set it in the parameter file or with -p '
+            f'and restart the node. Allowed at runtime: {", ".join(RUNTIME_PARAMETERS)}')
+
 
 class IsmMapper(Node):
     """Fuse Range readings with the exact or sectoral ISM and publish the occupancy grid."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, arguments=None, **kwargs):
+        """
+        Declare, validate and set up; ``arguments``: the command line rclpy was initialised with.
+
+        ``arguments`` (default ``sys.argv``, what ``rclpy.init()`` reads) and ``cli_args`` give
+        the parameter files, whose sections are checked against the node's fully qualified name
+        (:meth:`_check_parameter_files`). Raises ParameterError for a parameter file with no
+        section for this node, a refused value, or a parameter no mapper parameter has.
+        """
         super().__init__('ism_mapper', **kwargs)
-        self.config = declare_mapper(self._declare)
+        origins = self._check_parameter_files(arguments, kwargs)
+        try:
+            self.config = declare_mapper(self._declare)
+        except ParameterError as exc:
+            unknown = unknown_parameters(self._overrides(), self.has_parameter, False)
+            raise ParameterError(f'{exc}{unknown_hint(unknown)}') from None
+        unknown = unknown_parameters(self._overrides(), self.has_parameter)
+        if unknown:
+            raise unknown_error(unknown, origins)
         for name, value in vars(self.config).items():
             setattr(self, name, value)
         _, self.mapper = build_mapper(self.config)
@@ -52,7 +86,8 @@ class IsmMapper(Node):
         self._map_publications = 0
         self.map_pub = self.create_publisher(OccupancyGrid, 'map', MAP_QOS)
         self.received_pub = self.create_publisher(UInt64, '~/readings_received', MAP_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        # Absolute, where diagnostic aggregators listen (as diagnostic_updater publishes).
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._robot_pose_subscribed = False
         for item in mapper_inputs(self.fusion, self.config, self.window):
             self._subscribe(item)
@@ -64,6 +99,9 @@ class IsmMapper(Node):
         if self.window is not None:
             self.create_timer(FOLLOW_PERIOD, self.follow_robot)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._clock_wait_since = time.monotonic()
+        self._clock_warned = False
+        self.create_timer(1.0, self._check_clock, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._prepare_footprints()
         self.publish_map()
         self.get_logger().info(
@@ -89,9 +127,57 @@ class IsmMapper(Node):
 
     # -- parameters ---------------------------------------------------------------------------
 
+    def _overrides(self):
+        """Names of the parameters set at start-up: rcl's files and -p for this node, overrides."""
+        # rclpy keeps what rcl resolved for this node (and parameter_overrides) here.
+        return list(getattr(self, '_parameter_overrides', {}))
+
+    def _check_parameter_files(self, arguments, kwargs):
+        """
+        Say which section of each parameter file applies to this node; refuse files with none.
+
+        rcl applies a section whose key matches the node's fully qualified name (``ism_mapper``
+        is ``/ism_mapper`` only; ``/**/ism_mapper`` matches it in any namespace) and skips the
+        others without a word. Returns ``{parameter name: 'parameter file PATH'}`` of the
+        sections that apply.
+        """
+        files = []
+        if kwargs.get('use_global_arguments', True):
+            files += parameter_file_paths(sys.argv if arguments is None else arguments)
+        files += parameter_file_paths(kwargs.get('cli_args') or ())
+        fqn = self.get_fully_qualified_name()
+        origins, skipped, keys_seen, matched = {}, [], [], False
+        for path in files:
+            try:
+                matching, keys = file_sections(path, fqn)
+            except ParameterFileError as exc:
+                raise ParameterError(str(exc)) from None
+            keys_seen += keys
+            if not matching:
+                skipped.append((path, keys))
+                continue
+            matched = True
+            self.get_logger().info(f'parameter file {path}: section(s) '
+                                   f'{", ".join(k for k, _ in matching)} apply to {fqn}')
+            for _, values in matching:
+                origins.update((name, f'parameter file {path}')
+                               for name, _ in flatten_parameters(values))
+        if files and not matched:
+            raise ParameterError(
+                f'parameter file(s) {", ".join(files)}: no section applies to this node, {fqn} '
+                f'(sections: {", ".join(_section_text(k) for k in keys_seen) or "none"}); a '
+                f'section /**/{self.get_name()} applies in any namespace, {fqn} in this one')
+        for path, keys in skipped:
+            self.get_logger().warning(
+                f'parameter file {path}: no section applies to {fqn} (sections: '
+                f'{", ".join(_section_text(k) for k in keys) or "none"}); nothing of it is used')
+        return origins
+
     def _declare(self, name, default, description, lo=None, hi=None):
+        # Fixed parameters are refused by _on_set_parameters, which gives the reason; rclpy's
+        # read_only would refuse them before it with "Trying to set a read-only parameter".
         return declare(self, name, default, description, lo, hi,
-                       read_only=name not in RUNTIME_PARAMETERS)
+                       constraints='' if name in RUNTIME_PARAMETERS else FIXED_CONSTRAINT)
 
     def _on_set_parameters(self, parameters):
         """Apply runtime-changeable parameters; refuse the others with the reason."""
@@ -100,9 +186,7 @@ class IsmMapper(Node):
             if parameter.name in RUNTIME_PARAMETERS:
                 changes[parameter.name] = parameter.value
             elif parameter.name != 'use_sim_time' and self.has_parameter(parameter.name):
-                return SetParametersResult(
-                    successful=False, reason=f'{parameter.name} is read-only while the node '
-                    f'runs; allowed at runtime: {", ".join(RUNTIME_PARAMETERS)}')
+                return SetParametersResult(successful=False, reason=_fixed_reason(parameter.name))
         if 'map_path' in changes and not changes['map_path']:
             return SetParametersResult(successful=False, reason='map_path must not be empty')
         for name, value in changes.items():
@@ -122,6 +206,26 @@ class IsmMapper(Node):
             'stats': self.create_timer(self.stats_period, self.log_stats),
             'diagnostics': self.create_timer(self.diagnostics_period, self.publish_diagnostics),
         }
+
+    def _check_clock(self):
+        """
+        Steady timer: warn once when use_sim_time is true and no /clock came in CLOCK_WAIT s.
+
+        With simulated time the node's clock stands at zero until the first /clock message:
+        its timers do not fire (no map is published) and readings wait for their poses.
+        """
+        if self._clock_warned or not self.get_parameter('use_sim_time').value:
+            self._clock_wait_since = time.monotonic()
+            return
+        if self.get_clock().now().nanoseconds != 0:
+            return
+        waited = time.monotonic() - self._clock_wait_since
+        if waited >= CLOCK_WAIT:
+            self._clock_warned = True
+            self.get_logger().warning(
+                f'use_sim_time is true but no /clock message arrived in {waited:.0f} s: the '
+                "node's time stands at 0, so no map is published and readings wait; publish "
+                '/clock (ros2 bag play --clock, a simulator) or set use_sim_time false')
 
     def _log(self, level, text):
         getattr(self.get_logger(), level)(text)
@@ -256,12 +360,16 @@ class IsmMapper(Node):
 
     def publish_diagnostics(self):
         """
-        Timer: publish counters and latency on ``diagnostics`` (diagnostic_msgs).
+        Timer: publish counters and latency on ``/diagnostics`` (diagnostic_msgs).
 
-        Latency is from a reading's header stamp to the end of its fusion, over the readings
-        fused since the last report (meaningful when stamps come from this machine's clock).
+        The status is named ``<fully qualified node name>: fusion`` (``/robot1/ism_mapper:
+        fusion``), as diagnostic_updater names a task with ``use_fqn``: mappers in several
+        namespaces report apart on the one topic. Latency is from a reading's header stamp
+        to the end of its fusion, over the readings fused since the last report (meaningful
+        when stamps come from this machine's clock).
         """
-        status = fusion_status(self.fusion.counters, f'{self.get_name()}: fusion',
+        status = fusion_status(self.fusion.counters,
+                               f'{self.get_fully_qualified_name()}: fusion',
                                self.get_fully_qualified_name(),
                                {'map_publications': self._map_publications,
                                 'readings_waiting_for_pose': self.fusion.waiting(),
@@ -284,12 +392,15 @@ class IsmMapper(Node):
         return values
 
     def log_stats(self):
-        """Log the counters."""
-        stats = self.stats()
-        dropped = sum(stats['dropped'].values())
-        per = 1e3 * stats['busy_s'] / max(stats['fused'], 1)
-        self.get_logger().info(f'fused {stats["fused"]} readings ({per:.3f} ms each), '
-                               f'dropped {dropped}: {stats["sensors"]}')
+        """Log the counters: totals at INFO, each sensor's at DEBUG (and in diagnostics)."""
+        summary, detail = stats_lines(self.stats())
+        self.get_logger().info(summary)
+        self.get_logger().debug(detail)
+
+
+def _section_text(key):
+    """Return a section key as rcl reads it: one without a leading slash is in the root."""
+    return key if key.startswith('/') else f'{key} (= /{key})'
 
 
 def _finish(node, executor, interrupted):
@@ -305,7 +416,9 @@ def _finish(node, executor, interrupted):
 
 def main(args=None):
     """Run ism_mapper until SIGINT or SIGTERM; exit 1 on a bad parameter."""
-    return run_node(IsmMapper, 'ism_mapper', args, finish=_finish)
+    arguments = sys.argv if args is None else list(args)
+    return run_node(lambda: IsmMapper(arguments=arguments), 'ism_mapper', arguments,
+                    finish=_finish)
 
 
 if __name__ == '__main__':

@@ -4,16 +4,20 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-__all__ = ['DROP_REASONS', 'FusionCounters', 'Throttle', 'fusion_status']
+__all__ = ['DROP_REASONS', 'MISS_NOT_FUSED', 'FusionCounters', 'Throttle', 'fusion_status',
+           'stats_lines']
 
 #: Why a reading is dropped. REP 117 and message checks: ``too_close`` (-Inf), ``invalid``
 #: (NaN), ``out_of_range``, ``bad_limits``, ``bad_fov``; poses: ``no_pose`` (no pose within
 #: ``pose_tolerance``), ``no_transform`` (no transform within ``transform_tolerance``); the
 #: core: ``off_map`` (the footprint cannot touch the map), ``too_large`` (over the cell budget
-#: of one reading), ``rejected`` (another refusal of the core); ``error`` (anything else);
-#: and ``miss_not_fused``: a valid +Inf reading left out by ``fuse_misses: false`` (policy).
+#: of one reading), ``rejected`` (another refusal of the core); ``error`` (anything else).
 DROP_REASONS = ('too_close', 'invalid', 'out_of_range', 'bad_limits', 'bad_fov', 'no_pose',
-                'no_transform', 'off_map', 'too_large', 'rejected', 'error', 'miss_not_fused')
+                'no_transform', 'off_map', 'too_large', 'rejected', 'error')
+
+#: A valid +Inf reading (REP 117: no return within range) left out by ``fuse_misses: false``:
+#: a policy, not a fault, so it is counted apart from the dropped readings.
+MISS_NOT_FUSED = 'miss_not_fused'
 
 #: A stamp further in the past than this is left out of the latency figures (a log replayed
 #: with its old stamps, a clock that is not this machine's).
@@ -37,16 +41,20 @@ class Throttle:
 
 class FusionCounters:
     """
-    Readings received, fused and dropped (per sensor and reason), busy time and latency.
+    Readings received, fused, dropped (per sensor and reason), misses not fused, busy, latency.
 
-    Latency is from a reading's header stamp to the end of its fusion. Readings stamped zero,
-    in the future or more than an hour ago say nothing about it: they are counted in
-    ``latency_excluded`` and left out of the figures.
+    Every reading received is counted once: fused, dropped for a reason of ``DROP_REASONS``, or
+    a miss not fused (``MISS_NOT_FUSED``: valid, and left out by ``fuse_misses: false``), so
+    ``received == fused + dropped + misses_not_fused``. Latency is from a reading's header
+    stamp to the end of its fusion. Readings stamped zero, in the future or more than an hour
+    ago say nothing about it: they are counted in ``latency_excluded`` and left out of the
+    figures.
     """
 
     def __init__(self, sensor_names):
         self.accepted = dict.fromkeys(sensor_names, 0)
         self.dropped = {name: dict.fromkeys(DROP_REASONS, 0) for name in sensor_names}
+        self.misses = dict.fromkeys(sensor_names, 0)
         self.received = 0
         self.fused = 0
         self.busy_s = 0.0
@@ -67,8 +75,20 @@ class FusionCounters:
         elif len(self._latencies_ns) < 100_000:
             self._latencies_ns.append(latency)
 
+    def count_miss(self, sensor_name):
+        """Count one miss not fused (a valid +Inf reading, ``fuse_misses: false``)."""
+        self.misses[sensor_name] += 1
+        self.received += 1
+        return self.misses[sensor_name]
+
     def count_dropped(self, sensor_name, reason):
-        """Count one dropped reading; return how many of this sensor and reason so far."""
+        """
+        Count one dropped reading; return how many of this sensor and reason so far.
+
+        ``reason`` ``MISS_NOT_FUSED`` counts a miss not fused (:meth:`count_miss`), not a drop.
+        """
+        if reason == MISS_NOT_FUSED:
+            return self.count_miss(sensor_name)
         counts = self.dropped[sensor_name]
         counts[reason] += 1
         self.received += 1
@@ -89,15 +109,47 @@ class FusionCounters:
         return latencies
 
     def stats(self):
-        """Counters: fused readings, dropped by reason (all sensors), per sensor, busy time."""
+        """
+        Counters: received, fused, misses not fused, dropped by reason, per sensor, busy time.
+
+        ``dropped`` holds the reasons of ``DROP_REASONS`` only; ``misses_not_fused`` the valid
+        +Inf readings left out by policy.
+        """
         return {
+            'received': self.received,
             'fused': self.fused,
+            'misses_not_fused': sum(self.misses.values()),
             'dropped': self.drops_by_reason(),
             'busy_s': self.busy_s,
             'sensors': {name: {'accepted': self.accepted[name],
+                               'misses_not_fused': self.misses[name],
                                'dropped': {k: v for k, v in counts.items() if v}}
                         for name, counts in self.dropped.items()},
         }
+
+
+def _reasons(dropped):
+    return ', '.join(f'{reason} {count}' for reason, count in dropped.items())
+
+
+def stats_lines(stats):
+    """
+    Return the log lines of ``stats`` (:meth:`FusionCounters.stats`): a summary and the detail.
+
+    The summary holds totals only (received, fused with the time per reading, misses not fused,
+    dropped with their reasons summed over the sensors), whatever the number of sensors; the
+    detail gives each sensor's fused, misses and drops.
+    """
+    dropped = stats['dropped']
+    per = 1e3 * stats['busy_s'] / max(stats['fused'], 1)
+    summary = (f'readings: {stats["received"]} received, {stats["fused"]} fused ({per:.3f} ms '
+               f'each), {stats["misses_not_fused"]} misses not fused, '
+               f'{sum(dropped.values())} dropped' + (f' ({_reasons(dropped)})' if dropped else ''))
+    detail = '; '.join(
+        f'{name}: {c["accepted"]} fused, {c["misses_not_fused"]} misses'
+        + (f', dropped {_reasons(c["dropped"])}' if c['dropped'] else '')
+        for name, c in stats['sensors'].items())
+    return summary, 'per sensor: ' + (detail or 'none')
 
 
 def fusion_status(counters, name, hardware_id, extra=None):
@@ -111,6 +163,7 @@ def fusion_status(counters, name, hardware_id, extra=None):
     values = {
         'readings_received': counters.received,
         'readings_fused': stats['fused'],
+        'readings_misses_not_fused': stats['misses_not_fused'],
         'readings_dropped': sum(dropped.values()),
         'busy_ms_per_reading': 1e3 * stats['busy_s'] / max(stats['fused'], 1),
         'bad_pose_messages': counters.bad_pose_messages,
@@ -130,6 +183,7 @@ def fusion_status(counters, name, hardware_id, extra=None):
     return DiagnosticStatus(
         level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
         name=name, hardware_id=hardware_id,
-        message=f'{stats["fused"]} readings fused, {sum(dropped.values())} dropped',
+        message=f'{stats["fused"]} readings fused, {stats["misses_not_fused"]} misses not fused, '
+        f'{sum(dropped.values())} dropped',
         values=[KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
                 for k, v in values.items()])

@@ -24,8 +24,8 @@ from rclpy.parameter import Parameter
 #: auto (numba where it can be imported, else numpy).
 KERNELS = ('numpy', 'numba', 'auto')
 
-__all__ = ['declare_mapper', 'build_mapper', 'read_config', 'EXECUTORS',
-           'RUNTIME_PARAMETERS']
+__all__ = ['declare_mapper', 'build_mapper', 'read_config', 'unknown_parameters',
+           'unknown_hint', 'unknown_error', 'EXECUTORS', 'RUNTIME_PARAMETERS']
 
 #: Executors the node can run on (see ros/spin.py).
 EXECUTORS = ('single_threaded', 'events')
@@ -220,6 +220,37 @@ def build_mapper(c):
     return spec, mapper
 
 
+def unknown_parameters(names, declared, complete=True):
+    """
+    Return the sorted ``names`` that no mapper parameter has.
+
+    ``declared(name)`` tells a declared name; rclpy's own node parameters (``use_sim_time``)
+    are known. When the declaration stopped early (``complete`` false: a refused parameter), a
+    sensor's own parameters are left out, since they are declared last.
+    """
+    return sorted(n for n in names if n not in NODE_PARAMETERS and not declared(n)
+                  and (complete or not (n.startswith('sensors.') and n.count('.') > 1)))
+
+
+def unknown_hint(unknown):
+    """Return the text naming unknown parameters after a refusal (empty when there are none)."""
+    return f' (unknown parameters: {", ".join(unknown)})' if unknown else ''
+
+
+def unknown_error(unknown, origins=None):
+    """
+    Return the ParameterError of parameters no mapper parameter has.
+
+    ``origins`` may say where each name was set (``{name: 'parameter file robot.yaml'}``).
+    """
+    origins = origins or {}
+    names = ', '.join(f'{n} ({origins[n]})' if n in origins else n for n in unknown)
+    sensors = [n for n in unknown if n.startswith('sensors.') and n.count('.') > 1]
+    hint = "; a sensor's parameters apply to the names in sensors.names only" if sensors else ''
+    return ParameterError(f'unknown parameter(s) {names}: the mapper declares no parameter of '
+                          f'that name{hint}')
+
+
 def read_config(values):
     """
     Declare the mapper's parameters over ``values`` and return the configuration.
@@ -231,13 +262,9 @@ def read_config(values):
     try:
         config = declare_mapper(declare)
     except ParameterError as exc:
-        # A sensor's own parameters are declared last: only the others can be told unknown.
-        unknown = [n for n in declare.unknown() if n not in NODE_PARAMETERS
-                   and not (n.startswith('sensors.') and n.count('.') > 1)]
-        hint = f' (unknown parameters: {", ".join(unknown)})' if unknown else ''
-        raise ParameterError(f'{exc}{hint}') from None
-    unknown = [n for n in declare.unknown() if n not in NODE_PARAMETERS]
+        unknown = unknown_parameters(declare.values, declare.declared.__contains__, False)
+        raise ParameterError(f'{exc}{unknown_hint(unknown)}') from None
+    unknown = unknown_parameters(declare.values, declare.declared.__contains__)
     if unknown:
-        raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}: the mapper declares '
-                             'no parameter of that name')
+        raise unknown_error(unknown)
     return config

@@ -3,8 +3,10 @@ ROS 2 parameter files read without a node: the sections that apply to a node, fl
 
 The rules are rcl's: a section key names a node by its fully qualified name, with ``*`` for one
 name token (or part of one) and ``**`` for any number of tokens; a key without a leading slash is
-absolute. :class:`FileParameters` then checks the values as rclpy's declarations would, so a
-parameter file read offline (``map_from_bag``) is refused where the node would refuse it.
+absolute, and nested keys above a node's ``ros__parameters`` are namespaces (``robot1:
+{ism_mapper: {ros__parameters: ...}}`` is ``/robot1/ism_mapper``). :class:`FileParameters` then
+checks the values as rclpy's declarations would, so a parameter file read offline
+(``map_from_bag``) is refused where the node would refuse it.
 """
 
 import re
@@ -13,8 +15,9 @@ from occgrid_ism.ros.parameters import ParameterError
 from rclpy.parameter import Parameter
 import yaml
 
-__all__ = ['load_parameters', 'section_matches', 'FileParameters', 'flatten_parameters',
-           'ParameterFileError', 'NODE_PARAMETERS']
+__all__ = ['load_parameters', 'section_matches', 'node_sections', 'parameter_file_paths',
+           'file_sections', 'FileParameters', 'flatten_parameters', 'ParameterFileError',
+           'NODE_PARAMETERS']
 
 #: Parameters every rclpy node declares, which a mapper's parameter file may set.
 NODE_PARAMETERS = ('use_sim_time', 'start_type_description_service')
@@ -49,6 +52,92 @@ def section_matches(key, fqn):
     return re.fullmatch(pattern, fqn) is not None
 
 
+def node_sections(content, path='parameter file'):
+    """
+    Yield ``(key, ros__parameters)`` of each node section of a parameter file's YAML content.
+
+    As rcl reads a file: keys above ``ros__parameters`` are joined with ``/`` (a namespace
+    and the node's name, or wildcards). Raises ParameterError for a file of another shape.
+    """
+    if content is None:
+        return
+    if not isinstance(content, dict):
+        raise ParameterError(f'parameter file {path}: expected node names, each with '
+                             'ros__parameters')
+    yield from _sections(content, '', path)
+
+
+def _sections(mapping, prefix, path):
+    for key, section in mapping.items():
+        name = f'{prefix.rstrip("/")}/{key}' if prefix else str(key)
+        if isinstance(section, dict) and 'ros__parameters' in section:
+            parameters = section['ros__parameters']
+            if not isinstance(parameters, dict):
+                raise ParameterError(f'parameter file {path}: section {name!r} has no '
+                                     'ros__parameters mapping')
+            yield name, parameters
+        elif isinstance(section, dict) and section:
+            yield from _sections(section, name, path)        # a namespace above the node
+        else:
+            raise ParameterError(f'parameter file {path}: section {name!r} has no '
+                                 'ros__parameters mapping')
+
+
+def _read_yaml(path):
+    try:
+        with open(path) as f:
+            return yaml.safe_load(f)
+    except OSError as exc:
+        raise ParameterFileError(f'parameter file {path}: cannot be read ({exc.strerror})') \
+            from None
+    except yaml.YAMLError as exc:
+        raise ParameterFileError(f'parameter file {path}: not valid YAML ({_one_line(exc)})') \
+            from None
+
+
+#: ``--ros-args`` options that take a value (rcl's), besides ``--params-file``.
+_ROS_OPTIONS_WITH_VALUE = ('-r', '--remap', '-p', '--param', '--log-level', '--log-config-file',
+                           '--log-file-name', '-e', '--enclave')
+
+
+def parameter_file_paths(arguments):
+    """
+    Return the ``--params-file`` paths of the ``--ros-args`` sections of ``arguments``, in order.
+
+    A section runs from ``--ros-args`` to ``--`` or the end, as rcl parses a command line; a
+    ``--params-file`` outside one is not rcl's and is left out.
+    """
+    paths = []
+    inside = False
+    k = 0
+    arguments = list(arguments or ())
+    while k < len(arguments):
+        item = arguments[k]
+        if item == '--ros-args':
+            inside = True
+        elif item == '--':
+            inside = False
+        elif inside and item == '--params-file' and k + 1 < len(arguments):
+            paths.append(arguments[k + 1])
+            k += 1
+        elif inside and item in _ROS_OPTIONS_WITH_VALUE:
+            k += 1
+        k += 1
+    return paths
+
+
+def file_sections(path, fqn):
+    """
+    Return ``(matching, keys)`` of a parameter file for the node ``fqn``: section keys that apply.
+
+    ``matching`` lists ``(key, ros__parameters)`` of the sections that apply to the node, in the
+    file's order; ``keys`` every section key of the file.
+    """
+    sections = list(node_sections(_read_yaml(path), path))
+    return ([(key, values) for key, values in sections if section_matches(key, fqn)],
+            [key for key, _ in sections])
+
+
 def load_parameters(files, overrides=(), node='ism_mapper', namespace='/'):
     """
     Return the flat parameters of one node from ROS 2 parameter files and overrides.
@@ -81,28 +170,9 @@ def load_parameters(files, overrides=(), node='ism_mapper', namespace='/'):
     sections = []
     matched = False
     for path in files:
-        try:
-            with open(path) as f:
-                content = yaml.safe_load(f)
-        except OSError as exc:
-            raise ParameterFileError(f'parameter file {path}: cannot be read ({exc.strerror})') \
-                from None
-        except yaml.YAMLError as exc:
-            raise ParameterFileError(f'parameter file {path}: not valid YAML ({_one_line(exc)})') \
-                from None
-        if content is None:
-            content = {}
-        if not isinstance(content, dict):
-            raise ParameterError(f'parameter file {path}: expected node names, each with '
-                                 'ros__parameters')
-        for key, section in content.items():
-            sections.append(str(key))
-            if not section_matches(str(key), fqn):
-                continue
-            parameters = section.get('ros__parameters') if isinstance(section, dict) else None
-            if not isinstance(parameters, dict):
-                raise ParameterError(f'parameter file {path}: section {key!r} has no '
-                                     'ros__parameters mapping')
+        matching, keys = file_sections(path, fqn)
+        sections.extend(keys)
+        for _, parameters in matching:
             matched = True
             values.update(flatten_parameters(parameters))
     if files and not matched:

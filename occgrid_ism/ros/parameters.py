@@ -10,15 +10,20 @@ class ParameterError(ValueError):
     """A parameter value a node cannot start with; the message names parameter and value."""
 
 
-def declare(node, name, default, description, lo=None, hi=None, read_only=False):
+def declare(node, name, default, description, lo=None, hi=None, read_only=False,
+            constraints=''):
     """
     Declare ``name`` on ``node`` with a descriptor (and range), return its value.
 
     rclpy's own refusals (out of range, wrong type) become a ParameterError naming the parameter.
     A ``read_only`` parameter takes its value at start-up (overrides, parameter files) and
-    refuses later changes, for values the node cannot apply while running.
+    rclpy refuses later changes with its own words ("Trying to set a read-only parameter"); a
+    node that refuses them itself, with its reason, declares them writable in the descriptor
+    and says so in ``constraints`` (the descriptor's ``additional_constraints``, which ``ros2
+    param describe`` shows).
     """
-    descriptor = ParameterDescriptor(description=description, read_only=bool(read_only))
+    descriptor = ParameterDescriptor(description=description, read_only=bool(read_only),
+                                     additional_constraints=constraints)
     if lo is not None and isinstance(default, float):
         descriptor.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
     elif lo is not None and isinstance(default, int) and not isinstance(default, bool):

@@ -294,11 +294,13 @@ def _empty_sensors(result):
     known = result.fusion.tf.buffer.frames()
     lines = []
     for name, counts in stats['sensors'].items():
-        dropped = sum(counts['dropped'].values())
-        if counts['accepted'] or not dropped:
+        misses = counts['misses_not_fused']
+        received = sum(counts['dropped'].values()) + misses
+        if counts['accepted'] or not received:
             continue
-        reasons = ', '.join(f'{r} {n}' for r, n in counts['dropped'].items())
-        line = f'sensor {name}: none of its {dropped} reading(s) fused ({reasons})'
+        reasons = ', '.join([f'{r} {n}' for r, n in counts['dropped'].items()]
+                            + ([f'misses not fused {misses}'] if misses else []))
+        line = f'sensor {name}: none of its {received} reading(s) fused ({reasons})'
         if counts['dropped'].get('no_transform') and name in result.frames:
             wanted = ', '.join(repr(f) for f in sorted(result.frames[name])) or "''"
             line += (f"; the bag's TF has no transform from {result.fusion.tf.map_frame!r} to "
@@ -316,14 +318,14 @@ def summary(result):
     lines = [f'{read} messages read in {result.seconds:.2f} s ('
              + ', '.join(f'{t} {n}' for t, n in sorted(result.messages.items())) + ')',
              f'readings: {counters.received} received, {stats["fused"]} fused, '
-             f'{sum(dropped.values())} dropped'
+             f'{stats["misses_not_fused"]} misses not fused, {sum(dropped.values())} dropped'
              + (' (' + ', '.join(f'{r} {n}' for r, n in dropped.items()) + ')' if dropped
                 else '')]
     if len(stats['sensors']) > 1:
         for name, counts in stats['sensors'].items():
             drops = ', '.join(f'{r} {n}' for r, n in counts['dropped'].items())
-            lines.append(f'  {name}: {counts["accepted"]} fused'
-                         + (f', dropped {drops}' if drops else ''))
+            lines.append(f'  {name}: {counts["accepted"]} fused, {counts["misses_not_fused"]} '
+                         'misses not fused' + (f', dropped {drops}' if drops else ''))
     if counters.bad_pose_messages or counters.bad_transforms:
         lines.append(f'bad pose messages {counters.bad_pose_messages}, bad transforms '
                      f'{counters.bad_transforms}')
