@@ -200,3 +200,32 @@ occgrid_ism_exec() {
     || return 1
   exec "$prefix/lib/occgrid_ism/$executable" "$@"
 }
+
+# Set up a shell to work in, on either path: bootstrapped as above, but on the ROS_DOMAIN_ID and
+# ROS_AUTOMATIC_DISCOVERY_RANGE you gave (ROS's default domain 0 when none is set, so that two
+# such shells, bringup.sh and a sourced Jazzy's ros2 CLI see each other), saying which it uses.
+occgrid_ism_shell_setup() {
+  local given="${ROS_DOMAIN_ID:-}" range="${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" origin
+  export ROS_DOMAIN_ID="${given:-0}"
+  OCCGRID_ISM_KEEP_DOMAIN_ID=1 occgrid_ism_bootstrap || return 1
+  [ -n "$range" ] && export ROS_AUTOMATIC_DISCOVERY_RANGE="$range"
+  if [ -n "$given" ]; then origin="yours"; else origin="ROS's default; set ROS_DOMAIN_ID for another"; fi
+  _ogi_log "ROS_DOMAIN_ID=$ROS_DOMAIN_ID ($origin), ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
+}
+
+# Run an executable of occgrid_ism from an interactive shell (occgrid_ism_exec replaces the
+# shell it runs in): `occgrid_ism_run ism_mapper --ros-args ...`, as `ros2 run occgrid_ism`.
+occgrid_ism_run() { ( occgrid_ism_exec "$@" ); }
+
+# Sourced by an interactive shell (`source scripts/env.sh`): set it up at once and say so. The
+# scripts source this file without a terminal and call occgrid_ism_bootstrap themselves.
+case $- in
+  *i*)
+    if occgrid_ism_shell_setup; then
+      _ogi_log "ready: occgrid_ism_run NAME [ARGS] (or scripts/run.sh NAME [ARGS]) runs an"
+      _ogi_log "executable as ros2 run occgrid_ism NAME [ARGS] does"
+      command -v ros2 >/dev/null 2>&1 || _ogi_log "no ros2 CLI here (the pip wheels have"\
+" none): ros2 topic, param, bag and launch need a ROS 2 Jazzy install"
+    fi
+    ;;
+esac
