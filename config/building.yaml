@@ -1,7 +1,8 @@
 # ism_mapper for a whole building: a 200 m x 200 m map at 5 cm (16 M cells) whose memory
 # follows what the robot explored, not the map's size.
 #
-#   ros2 run occgrid_ism ism_mapper --ros-args --params-file config/building.yaml
+#   scripts/run.sh ism_mapper --ros-args --params-file config/building.yaml
+#   (scripts/run.sh: either path; ros2 run occgrid_ism ism_mapper ... on a ROS 2 Jazzy install)
 #
 # storage: tiled keeps the log-odds in 64 x 64 cell tiles allocated the first time a reading
 # touches them (5 bytes a cell of a touched tile); the published OccupancyGrid is still the
@@ -9,6 +10,7 @@
 # publication, which happens only when something changed. Set grow: true to start from a
 # small map that grows by whole tiles as the robot reaches beyond it (republished with its
 # new origin and size), up to grow_max_side cells a side. Sensors as in config/robot.yaml.
+# /**/ism_mapper applies in any namespace (-r __ns:=/robot1); "ism_mapper:" is /ism_mapper only.
 /**/ism_mapper:
   ros__parameters:
     frame_id: map

@@ -1,5 +1,7 @@
 # ism_mapper for the built-in demo: the paper's section VI experiment (scan_simulator.yaml).
-# ros2 run occgrid_ism ism_mapper --ros-args --params-file config/mapper.yaml
+# scripts/run.sh ism_mapper --ros-args --params-file config/mapper.yaml
+# (scripts/run.sh: either path; ros2 run occgrid_ism ism_mapper ... on a ROS 2 Jazzy install)
+# /**/ism_mapper applies in any namespace (-r __ns:=/robot1); "ism_mapper:" is /ism_mapper only.
 /**/ism_mapper:
   ros__parameters:
     frame_id: map

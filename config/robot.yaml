@@ -4,10 +4,12 @@
 # robot_state_publisher). Each reading is placed at the pose of its header.frame_id in
 # frame_id (below) at its stamp; `frame: <id>` on a sensor overrides the message's frame id.
 #
-#   ros2 run occgrid_ism ism_mapper --ros-args --params-file config/robot.yaml
+#   scripts/run.sh ism_mapper --ros-args --params-file config/robot.yaml
+#   (scripts/run.sh: either path; ros2 run occgrid_ism ism_mapper ... on a ROS 2 Jazzy install)
 #
 # It matches config/robot_simulator.yaml (a ring of 12 sensors on the apartment scene):
 # frames tr_000 ... tof_330 under base_link, topics <sensor>/range.
+# /**/ism_mapper applies in any namespace (-r __ns:=/robot1); "ism_mapper:" is /ism_mapper only.
 /**/ism_mapper:
   ros__parameters:
     frame_id: map

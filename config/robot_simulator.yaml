@@ -1,5 +1,6 @@
 # robot_simulator: a mobile base with a ring of 12 range sensors, for the robot demo.
-# ros2 run occgrid_ism robot_simulator --ros-args --params-file config/robot_simulator.yaml
+# scripts/run.sh robot_simulator --ros-args --params-file config/robot_simulator.yaml
+# (scripts/run.sh: either path; ros2 run occgrid_ism robot_simulator ... on a ROS 2 Jazzy install)
 #
 # The ring: 12 sensors 0.15 m from the base's centre, facing out every 30 degrees, alternately
 # a TeraRanger One (3 deg, 0.2-14 m: crosses a room and sees through doorways) and a VL53L0X
@@ -9,7 +10,7 @@
 #
 # Several robots in one scene: one node per robot, each in its own namespace with its own
 # frame_prefix and path, e.g.
-#   ros2 run occgrid_ism robot_simulator --ros-args -r __ns:=/robot1 -p frame_prefix:=robot1/ \
+#   scripts/run.sh robot_simulator --ros-args -r __ns:=/robot1 -p frame_prefix:=robot1/ \
 #     --params-file config/robot_simulator.yaml
 # Range, odom and scene_map are relative names (namespaced); /tf and /tf_static are absolute.
 /**/robot_simulator:

@@ -1,7 +1,8 @@
 # ism_mapper as a local obstacle map that follows the robot (a rolling window), for the robot
 # demo (config/robot_simulator.yaml's ring of 12 sensors, poses from TF).
 #
-#   ros2 run occgrid_ism ism_mapper --ros-args --params-file config/rolling.yaml
+#   scripts/run.sh ism_mapper --ros-args --params-file config/rolling.yaml
+#   (scripts/run.sh: either path; ros2 run occgrid_ism ism_mapper ... on a ROS 2 Jazzy install)
 #
 # The grid keeps width x height cells (12 m x 12 m at 5 cm) centred on robot_frame: when
 # base_link is more than recentre_distance from the grid's centre, the grid shifts by whole
@@ -10,6 +11,7 @@
 # OccupancyGrid carries the window's origin at that moment. A shift costs one pass over the
 # window's arrays (240 x 240 cells: well under one reading; BENCHMARKS.md). Readings reaching
 # past the window's edge update the cells inside it only, as a fixed map's edge does.
+# /**/ism_mapper applies in any namespace (-r __ns:=/robot1); "ism_mapper:" is /ism_mapper only.
 /**/ism_mapper:
   ros__parameters:
     frame_id: map

@@ -9,7 +9,8 @@
 #                        [--robot [--rolling] [--ring FILE] [--mapper-params FILE]
 #                                 [--time-scale S]]
 #
-# --live keeps the nodes running until Ctrl-C. --ring: robot_simulator parameters (default
+# --live keeps the nodes running until Ctrl-C, which stops them and saves
+# DIR/map.{pgm,yaml,png} (exit 130). --ring: robot_simulator parameters (default
 # config/robot_simulator.yaml), --mapper-params: ism_mapper parameters for it (default
 # config/robot.yaml; the grid follows the scene's bounds). --rolling: a 12 m rolling window
 # that follows the robot (config/rolling.yaml). Map files go to DIR (default out/),
@@ -79,7 +80,10 @@ else
   [ -n "${sim_sweeps:-}" ] && sim_args+=(-p "sweeps:=$sim_sweeps")
   [ "$live" = 1 ] && sim_args+=(-p pattern:=loop)
 fi
+# Live, the mapper saves the pair when Ctrl-C stops it; the PNG is drawn from the pair.
+[ "$live" = 1 ] && mapper_args+=(-p save_on_shutdown:=true)
 
+touch "$logs/.live_start"
 pids=()
 stop_nodes() {
   local pid
@@ -91,7 +95,25 @@ stop_nodes() {
   done
   pids=()
 }
-interrupted() { echo; echo "[occgrid_ism] interrupted: stopping both nodes" >&2; stop_nodes; exit 130; }
+save_live_png() {
+  python3 - "$out/map.yaml" "$out/map.png" "$scene" <<'PY' || return 1
+import sys
+from occgrid_ism.evaluation.render import render_saved_map
+from occgrid_ism.sim.scene import default_scene_file, load_scene
+render_saved_map(sys.argv[1], sys.argv[2], load_scene(sys.argv[3] or default_scene_file()))
+PY
+  echo "[occgrid_ism] files: $out/map.yaml $out/map.pgm $out/map.png" >&2
+}
+interrupted() {
+  echo; echo "[occgrid_ism] interrupted: stopping both nodes" >&2
+  stop_nodes
+  if [ "$live" = 1 ]; then
+    if [ "$out/map.pgm" -nt "$logs/.live_start" ]; then
+      save_live_png || echo "[occgrid_ism] no PNG drawn" >&2
+    else echo "[occgrid_ism] the mapper saved no map; see $logs/ism_mapper.txt" >&2; fi
+  fi
+  exit 130
+}
 trap interrupted INT TERM
 trap stop_nodes EXIT
 
@@ -112,7 +134,8 @@ sleep 1
 pids+=($!)
 
 if [ "$live" = 1 ]; then
-  echo "[occgrid_ism] live: map on topic 'map'; Ctrl-C stops both nodes" >&2
+  echo "[occgrid_ism] live: map on topic 'map'; Ctrl-C stops both nodes and saves" \
+    "$out/map.{pgm,yaml,png}" >&2
   while :; do
     for pid in "${pids[@]}"; do
       kill -0 "$pid" 2>/dev/null || { echo "[occgrid_ism] a node exited; see $logs/" >&2; exit 2; }

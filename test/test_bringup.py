@@ -2,6 +2,7 @@
 
 import math
 import os
+import re
 import signal
 import subprocess
 import time
@@ -80,7 +81,9 @@ def test_demo_bringup_localises_both_targets(tmp_path, token_env):
     out = tmp_path / 'out'
     done = _run_bringup(['--sweeps', '2', '--out', str(out)], env, timeout=110)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert 'readings fused: 32 of 32' in done.stdout, done.stdout
+    assert 'readings fused: 32 of 32 sent (0 misses not fused, 0 dropped)' in done.stdout, \
+        done.stdout
+    assert 'readings sent ?' not in done.stderr and 'the simulation is running' in done.stderr
     time.sleep(0.5)
     assert _processes_with(token) == [], 'a node outlived bringup.sh'
 
@@ -155,6 +158,18 @@ def test_robot_bringup_maps_the_apartment(tmp_path, token_env):
     done = _run_bringup(['--robot', '--out', str(out)], env, timeout=170)
     assert done.returncode == 0, done.stdout + done.stderr
     assert 'robot map on' in done.stdout, done.stdout
+    # The summary's counts are the mapper's own: its last stats line, at shutdown.
+    line = re.search(r'readings fused: (\d+) of (\d+) sent \((\d+) misses not fused, (\d+) '
+                     r'dropped', done.stdout)
+    assert line, done.stdout
+    fused, sent, misses, dropped = (int(v) for v in line.groups())
+    with open(out / 'log' / 'ism_mapper.txt') as f:
+        logged = re.findall(r'readings: (\d+) received, (\d+) fused \([0-9.]+ ms each\), (\d+) '
+                            r'misses not fused, (\d+) dropped', f.read())
+    received, mapper_fused, mapper_misses, mapper_dropped = (int(v) for v in logged[-1])
+    assert (fused, misses, dropped) == (mapper_fused, mapper_misses, mapper_dropped)
+    assert received == sent == fused + misses + dropped
+    assert misses > 0 and fused < sent, 'the ring misses walls: not every reading is fused'
     time.sleep(0.5)
     assert _processes_with(token) == [], 'a node outlived bringup.sh'
     meta, image = _read_map(str(out / 'map.yaml'))
@@ -195,9 +210,21 @@ def test_ctrl_c_stops_both_nodes_and_reports_130(tmp_path, token_env):
                  if any(name in open(f'/proc/{pid}/cmdline', 'rb').read()
                         for name in (b'ism_mapper', b'scan_simulator'))]
     assert len(nodes) >= 2, 'the nodes did not start'
+    log = tmp_path / 'out' / 'log' / 'ism_mapper.txt'
+    while time.monotonic() < deadline and 'sensor(s)' not in log.read_text():
+        time.sleep(0.2)                          # the mapper is up: it logs its set-up
+    time.sleep(3.0)                              # the sweep runs at 10 Hz: readings are fused
     os.killpg(proc.pid, signal.SIGINT)          # what Ctrl-C in a terminal does
     output, _ = proc.communicate(timeout=30)
     assert proc.returncode == 130, output
     time.sleep(0.5)
     assert _processes_with(token) == [], 'a node outlived Ctrl-C'
-    assert not list((tmp_path / 'out').glob('*.tmp*')), 'a half-written file was left'
+    out = tmp_path / 'out'
+    assert not list(out.glob('.*.tmp')), 'a half-written file was left'
+    # Ctrl-C saves what the live run mapped: the pair map_server loads, and its picture.
+    meta, image = _read_map(str(out / 'map.yaml'))
+    assert meta['mode'] == 'trinary' and set(np.unique(image)) <= {0, 205, 254}
+    assert (image == 254).sum() > 100, 'the saved map holds what was fused'
+    with open(out / 'map.png', 'rb') as f:
+        assert f.read(8) == b'\x89PNG\r\n\x1a\n'
+    assert f'files: {out}/map.yaml' in output, output

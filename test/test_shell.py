@@ -13,7 +13,7 @@ RUN = os.path.join(ROOT, 'scripts', 'run.sh')
 
 
 def _other_domain():
-    """A domain ID other than this test run's own, so that only the test's own nodes are in it."""
+    """Return a domain ID other than this test run's own: only the test's nodes are in it."""
     return (int(os.environ.get('ROS_DOMAIN_ID', '0')) + 37) % 100 + 1
 
 

@@ -5,9 +5,10 @@ import math
 
 import numpy as np
 
-from occgrid_ism.grid.map_files import atomic_write
+from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.grid.map_files import atomic_write, load_map
 
-__all__ = ['render_map']
+__all__ = ['render_map', 'render_saved_map']
 
 
 def render_map(path, probability, observed, spec, scene=None, poses=(), fov=None, r_max=None,
@@ -54,3 +55,17 @@ def render_map(path, probability, observed, spec, scene=None, poses=(), fov=None
     fig.savefig(buffer, format='png', bbox_inches='tight')
     plt.close(fig)
     atomic_write(path, buffer.getvalue())
+
+
+def render_saved_map(yaml_path, png_path, scene=None):
+    """
+    Write a PNG of a saved nav2 map pair, as :func:`render_map` draws a map.
+
+    The pair is trinary: occupied cells are drawn black, free ones white and unknown ones grey,
+    as map_server reads them at the pair's thresholds.
+    """
+    meta, image = load_map(yaml_path)
+    spec = GridSpec(meta['resolution'], image.shape[1], image.shape[0], meta['origin'][0],
+                    meta['origin'][1])
+    probability = np.where(image == 0, 1.0, np.where(image == 254, 0.0, 0.5))
+    render_map(png_path, probability, image != 205, spec, scene)

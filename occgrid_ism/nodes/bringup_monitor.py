@@ -5,6 +5,7 @@ import os
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
@@ -56,6 +57,11 @@ class BringupMonitor(Node):
                                      qos_profile_sensor_data)
         self.create_subscription(UInt64, 'ism_mapper/readings_received', self.on_received,
                                  MAP_QOS)
+        # The mapper's counters (fused, misses not fused, dropped) from its diagnostics.
+        self.counts = None
+        self._status_name = f'{self.get_namespace().rstrip("/")}/ism_mapper: fusion'
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 10)
+        self._line = 0
         self.save_client = self.create_client(Trigger, 'ism_mapper/save_map')
         self.map = None
         self.create_subscription(OccupancyGrid, 'map', self.on_map, MAP_QOS)
@@ -67,6 +73,18 @@ class BringupMonitor(Node):
 
     def on_map(self, msg):
         self.map = msg
+
+    def on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == self._status_name:
+                self.counts = {kv.key: kv.value for kv in status.values}
+
+    def counted(self, key):
+        """Return the mapper's counter ``key`` from its latest diagnostics, or None."""
+        try:
+            return int(self.counts[key])
+        except (TypeError, KeyError, ValueError):
+            return None
 
     def on_done(self, msg):
         if self.sent is None:                      # the stall clock starts with the end
@@ -103,12 +121,46 @@ class BringupMonitor(Node):
         return False
 
     def report(self):
-        """Write the progress line."""
+        """
+        Write the progress line: readings the mapper received (and fused), of those sent.
+
+        The simulator tells how many it sent when it is done; until then the line says so.
+        """
         self._last_report = time.monotonic()
-        sent = '?' if self.sent is None else self.sent
-        sys.stderr.write(f'\r[occgrid_ism] readings sent {sent}, received by the mapper '
-                         f'{self.received} ({time.monotonic() - self._start:4.1f} s)')
+        sent = ('the simulation is running' if self.sent is None else
+                f'of {self.sent} sent')
+        fused = self.counted('readings_fused')
+        line = (f'[occgrid_ism] mapper: {self.received} readings received ({sent})'
+                + ('' if fused is None else f', {fused} fused')
+                + f' ({time.monotonic() - self._start:4.1f} s)')
+        sys.stderr.write('\r' + line.ljust(self._line))
+        self._line = len(line)
         sys.stderr.flush()
+
+    def final_counts(self, executor, timeout=5.0):
+        """
+        Wait for diagnostics that count every reading received; return the counts or None.
+
+        The mapper reports every ``diagnostics_period`` (1 s by default).
+        """
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            received = self.counted('readings_received')
+            if received is not None and received >= self.received:
+                return self.counts
+            executor.spin_once(timeout_sec=0.05)
+        return None
+
+    def counts_line(self, counts):
+        """Return the summary's line of readings: fused, misses not fused, dropped, of sent."""
+        if counts is None:
+            return (f'readings received by the mapper: {self.received} of {self.sent} sent '
+                    f'(no diagnostics from {self._status_name.split(":")[0]}: fused unknown)')
+        dropped = {k[len('dropped_'):]: v for k, v in counts.items() if k.startswith('dropped_')}
+        reasons = ', '.join(f'{r} {n}' for r, n in dropped.items())
+        return (f'readings fused: {counts["readings_fused"]} of {self.sent} sent '
+                f'({counts["readings_misses_not_fused"]} misses not fused, '
+                f'{counts["readings_dropped"]} dropped{": " + reasons if reasons else ""})')
 
 
 def _finish(node, executor, interrupted):
@@ -133,7 +185,7 @@ def _finish(node, executor, interrupted):
     if not future.done() or not future.result().success:
         node.get_logger().error('save_map failed')
         return 2
-    return _summarise(node)
+    return _summarise(node, node.final_counts(executor))
 
 
 def main(args=None):
@@ -142,7 +194,7 @@ def main(args=None):
                     finish=_finish)
 
 
-def _summarise(node):
+def _summarise(node, counts):
     info = node.map.info
     spec = GridSpec(info.resolution, info.width, info.height, info.origin.position.x,
                     info.origin.position.y)
@@ -152,7 +204,7 @@ def _summarise(node):
     scene = load_scene(node.scene_file)
     truth = scene.occupancy(spec)
     png = os.path.join(node.out_dir, 'map.png')
-    print(f'readings fused: {node.received} of {node.sent}')
+    print(node.counts_line(counts))
     if node.mode == 'robot':
         render_map(png, probability, observed, spec, scene, robot_path=node.poses)
         summary = robot_map_summary(probability, observed, truth, spec, node.poses)
