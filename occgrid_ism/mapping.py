@@ -51,6 +51,7 @@ class ReadingDropped(ValueError):
 
     ``'off_map'``: the sensor's disc of radius ``r_max`` cannot reach a cell of the map.
     ``'too_large'``: its footprint would hold more cells than the mapper's budget.
+    ``'grow_limit'``: a growing map would have to grow beyond its bounds to hold the sensor.
     """
 
     def __init__(self, reason, message):
@@ -129,6 +130,10 @@ class OccupancyMapper:
         beyond it, up to ``grow_max_side`` cells a side; needs ``storage='tiled'``.
     grow_max_side : int, optional
         Most cells a side the map may grow to; defaults to ``GridSpec.MAX_CELLS_A_SIDE``.
+    grow_max_cells : int, optional
+        Most cells (width times height) the map may grow to; defaults to ``grow_max_side``
+        squared. A reading whose sensor lies beyond the largest map these bounds allow raises
+        :class:`ReadingDropped` ``'grow_limit'``, the map unchanged.
 
     The grid's geometry can change while mapping: by growing, and for a window that follows
     the robot (:meth:`follow`, dense storage) by shifts of whole cells. :attr:`spec` is always
@@ -151,7 +156,7 @@ class OccupancyMapper:
                  clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
                  position_quantum=0.5, disc_cache_size=None,
                  max_cells_per_reading=MAX_CELLS_PER_READING, storage='dense', tile_size=64,
-                 grow=False, grow_max_side=None):
+                 grow=False, grow_max_side=None, grow_max_cells=None):
         if ism not in ISM_KINDS:
             raise ValueError(f'ism={ism!r} must be one of {ISM_KINDS}')
         if int(sectors) != sectors or not 1 <= int(sectors) <= 1024:
@@ -178,7 +183,8 @@ class OccupancyMapper:
                              f'tiles), not storage={storage!r}')
         if storage == 'tiled':
             max_side = GridSpec.MAX_CELLS_A_SIDE if grow_max_side is None else grow_max_side
-            self.grid = TiledLogOddsGrid(grid_spec, clamp_min, clamp_max, tile_size, max_side)
+            self.grid = TiledLogOddsGrid(grid_spec, clamp_min, clamp_max, tile_size, max_side,
+                                         grow_max_cells)
         else:
             self.grid = LogOddsGrid(grid_spec, clamp_min, clamp_max)
         self.storage = storage
@@ -404,8 +410,9 @@ class OccupancyMapper:
         Raises
         ------
         ReadingDropped
-            ``reason='off_map'`` for a pose whose footprint cannot touch the map (with
-            ``grow``: not even at ``grow_max_side``), ``'too_large'`` for a sensor whose
+            ``reason='off_map'`` for a pose whose footprint cannot touch the map,
+            ``'grow_limit'`` (with ``grow``) for a sensor beyond the largest map
+            ``grow_max_side`` and ``grow_max_cells`` allow, ``'too_large'`` for a sensor whose
             footprint exceeds the cell budget; the map is unchanged.
         ValueError
             For a reading or pose that is not finite (NaN, -Inf); the map is unchanged.
@@ -448,7 +455,16 @@ class OccupancyMapper:
                      for v in (value - reach, value, value + reach)]
             box.append([math.floor(c) for c in cells])
         (x_lo, x, x_hi), (y_lo, y, y_hi) = box
-        self.grid.grow(x_lo, y_lo, x_hi, y_hi, holding=(x, y))
+        grid = self.grid
+        if grid.grow(x_lo, y_lo, x_hi, y_hi, holding=(x, y)):
+            return
+        if 0 <= x < spec.width and 0 <= y < spec.height:
+            return
+        raise ReadingDropped(
+            'grow_limit', f'pose {pose[0]:.6g}, {pose[1]:.6g} lies beyond the largest map the '
+            f'growth bounds allow ({grid.max_side:,} cells a side, {grid.max_cells:,} cells; '
+            f'the map is {spec.width:,} x {spec.height:,} cells at {res:g} m): dropped, the '
+            'map unchanged')
 
     def follow(self, x, y, recentre_distance=0.0):
         """

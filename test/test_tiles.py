@@ -186,13 +186,14 @@ def test_a_growing_map_publishes_across_growth_converting_only_changes():
     assert grown.grid.published_data() is not None and grown.grid.converted_cells == 0
 
 
-def test_growth_stops_at_its_limit_and_poses_beyond_it_are_off_map():
+def test_growth_stops_at_its_limit_and_poses_beyond_it_are_refused():
     mapper = OccupancyMapper(GridSpec(0.05, 64, 64, 0.0, 0.0), prior=0.05, storage='tiled',
                              tile_size=32, grow=True, grow_max_side=256)
-    for pose in ((100.0, 1.0, 0.0), (1e6, 1.0, 0.0), (1e20, -1e20, 0.0), (-20.0, 1.0, 0.0)):
+    for pose in ((100.0, 1.0, 0.0), (1e6, 1.0, 0.0), (1e20, -1e20, 0.0), (-20.0, 1.0, 0.0),
+                 (13.0, 1.0, math.pi)):           # beyond the largest map, looking into it
         with pytest.raises(ReadingDropped) as caught:
             mapper.integrate(MODEL, pose, 1.0)
-        assert caught.value.reason == 'off_map'
+        assert caught.value.reason == 'grow_limit' and '256 cells a side' in str(caught.value)
         assert (mapper.spec.width, mapper.spec.height) == (64, 64), 'no growth for a far pose'
     with pytest.raises(ValueError, match='pose'):
         mapper.integrate(MODEL, (math.nan, 1.0, 0.0), 1.0)
@@ -207,6 +208,30 @@ def test_growth_stops_at_its_limit_and_poses_beyond_it_are_off_map():
     assert spec.width == 256 and spec.height == 64 + 2 * 32 and spec.origin_y == -1.6
     assert mapper.integrate(MODEL, (12.5, 1.0, 0.0), 2.0) > 0
     assert mapper.spec.width == 256
+
+
+def test_a_glitched_pose_far_away_cannot_grow_the_map_past_its_cell_budget():
+    # Bounded by the side alone, a pose 900 m away (diagonally) would grow this 5 cm map to
+    # some 18,000 x 18,000 cells (324 M, gigabytes at publication).
+    mapper = OccupancyMapper(GridSpec(0.05, 64, 64, 0.0, 0.0), prior=0.05, storage='tiled',
+                             tile_size=32, grow=True, grow_max_side=20000,
+                             grow_max_cells=128 * 96)
+    with pytest.raises(ReadingDropped) as caught:
+        mapper.integrate(MODEL, (900.0, 900.0, 0.0), 1.0)
+    assert caught.value.reason == 'grow_limit' and '12,288 cells' in str(caught.value)
+    assert (mapper.spec.width, mapper.spec.height) == (64, 64) and mapper.grid.tiles == 0
+    # Near the map, the whole reach (160 x 128 cells) would exceed the budget: the map grows
+    # by the tiles that bring the sensor's cell in (x = 4.5 m: cell 90, one tile right).
+    assert mapper.integrate(MODEL, (4.5, 1.0, math.pi), 2.0) > 0
+    assert (mapper.spec.width, mapper.spec.height) == (96, 64)
+    assert (mapper.spec.origin_x, mapper.spec.origin_y) == (0.0, 0.0)
+    assert mapper.spec.width * mapper.spec.height <= 128 * 96
+    with pytest.raises(ReadingDropped) as caught:      # cell 200: 224 x 64 cells, refused
+        mapper.integrate(MODEL, (10.0, 1.0, math.pi), 2.0)
+    assert caught.value.reason == 'grow_limit'
+    with pytest.raises(ValueError, match='max_cells'):
+        OccupancyMapper(GridSpec(0.05, 64, 64), storage='tiled', grow=True,
+                        grow_max_cells=64 * 63)
 
 
 @pytest.mark.parametrize('kwargs, name', [

@@ -397,6 +397,33 @@ def test_a_new_parent_replaces_the_edge():
     assert not buffer.can_transform('odom', 'base_link', NS)
 
 
+def test_a_frame_with_two_parents_in_turn_keeps_each_parents_history():
+    buffer = TransformBuffer()
+    buffer.set_transform('map', 'odom', 0, (10, 0, 0), (0, 0, 0, 1), static=True)
+    for k in range(5):                           # two publishers, 10 ms apart, in turn
+        buffer.set_transform('map', 'base_link', k * NS // 50, (10 + k, 0, 0), (0, 0, 0, 1))
+        buffer.set_transform('odom', 'base_link', k * NS // 50 + NS // 100, (k + 0.5, 0, 0),
+                             (0, 0, 0, 1))
+    # The newest transform's parent (odom) decides, with its own history: interpolated.
+    assert buffer.frames()['base_link'][:2] == ('odom', 'dynamic')
+    got = buffer.lookup('map', 'base_link', 3 * NS // 50)
+    assert got.translation == pytest.approx((13.0, 0.0, 0.0))
+    buffer.set_transform('map', 'base_link', 5 * NS // 50, (15, 0, 0), (0, 0, 0, 1))
+    assert buffer.lookup('map', 'base_link', 3 * NS // 50).translation == \
+        pytest.approx((13.0, 0.0, 0.0)), 'the map parent kept its samples'
+    assert buffer.parent_switches == 9 and buffer.rival_parents == {
+        'base_link': ('odom', 'map')}
+    # A re-parenting (the old parent's samples long gone) is no rival.
+    other = TransformBuffer()
+    other.set_transform('odom', 'base_link', NS, (1, 0, 0), (0, 0, 0, 1))
+    other.set_transform('map', 'base_link', 20 * NS, (2, 0, 0), (0, 0, 0, 1))
+    other.set_transform('odom', 'base_link', 21 * NS, (3, 0, 0), (0, 0, 0, 1))
+    assert other.parent_switches == 0 and other.rival_parents == {}
+    # A rival parent may still not close a loop.
+    with pytest.raises(ValueError, match='loop'):
+        buffer.set_transform('base_link', 'map', NS, (0, 0, 0), (0, 0, 0, 1))
+
+
 @pytest.mark.parametrize('args, match', [
     (('map', 'map', NS, (0, 0, 0), (0, 0, 0, 1)), 'differ'),
     (('', 'odom', NS, (0, 0, 0), (0, 0, 0, 1)), 'parent'),

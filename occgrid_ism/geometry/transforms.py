@@ -4,7 +4,9 @@ A transform buffer of the package's own, for a node where ``tf2_ros`` is not imp
 It keeps what ``/tf`` and ``/tf_static`` say about a tree of coordinate frames and answers "the
 pose of frame ``source`` in frame ``target`` at time ``t``", as ``tf2_ros.Buffer`` does:
 
-- every frame has one parent; an edge parent -> child holds the pose of the child in the parent;
+- every frame has one parent, that of its newest transform; an edge parent -> child holds the
+  pose of the child in the parent (a frame that two publishers give two parents in turn keeps
+  a history per parent);
 - a dynamic edge keeps ``cache_time`` seconds of samples, sorted by stamp; a lookup between two
   samples interpolates the translation linearly and the rotation by slerp;
 - a static edge (``/tf_static``) has one timeless sample;
@@ -340,8 +342,11 @@ class TransformBuffer:
 
     Notes
     -----
-    The newest :meth:`set_transform` of a child decides its parent and whether it is static;
-    a change of either drops the child's earlier samples. Lookups never extrapolate: a stamp
+    The newest :meth:`set_transform` of a child decides its parent and whether it is static,
+    as tf2 keeps the latest parent. The samples of the parent left are set aside, and come
+    back if that parent does: two publishers that give one frame two parents in turn each
+    keep their history, so lookups still interpolate (counted in :attr:`parent_switches`,
+    the parents named in :attr:`rival_parents`). Lookups never extrapolate: a stamp
     after an edge's newest sample raises :class:`TransformError` with ``future=True``, and a
     node holds the reading until the transform arrives or its tolerance passes.
 
@@ -364,8 +369,13 @@ class TransformBuffer:
         self._jump_ns = int(round(jump_back * _NS))
         self._edges = {}        # child -> _Edge
         self._chains = {}       # (target, source) -> (source_up, target_up)
+        self._aside = {}        # child -> {(parent, static): _Edge} of its former parents
         #: Number of time jumps backwards that cleared the dynamic history.
         self.time_jumps = 0
+        #: Switches of a child back to a parent whose samples are still kept (two publishers).
+        self.parent_switches = 0
+        #: ``{child: (parent, parent)}``: the last two parents of each child that switched.
+        self.rival_parents = {}
 
     # -- input ------------------------------------------------------------------------------
 
@@ -419,9 +429,7 @@ class TransformBuffer:
                         f'an ancestor of {parent!r}')
                 above = self._edges.get(frame)
                 frame = None if above is None else above.parent
-            edge = _Edge(parent, static)
-            self._edges[child] = edge
-            self._chains.clear()
+            edge = self._switch_parent(child, edge, parent, static, stamp)
         if static:
             edge.values = [value]
             return False
@@ -450,6 +458,37 @@ class TransformBuffer:
             del values[:cut]
         return jumped
 
+    def _switch_parent(self, child, edge, parent, static, stamp):
+        """
+        Make ``parent`` the parent of ``child``; return its edge.
+
+        The edge left keeps its samples aside, and the one taken back is the one set aside for
+        that parent (if any): two publishers that give a frame two parents in turn each keep
+        their own history, and a lookup uses the parent of the newest transform. Switching back
+        to a parent whose samples still lie within ``cache_time`` (a rival, not a re-parenting)
+        is counted in :attr:`parent_switches`, the pair kept in :attr:`rival_parents`.
+        """
+        aside = self._aside.setdefault(child, {})
+        if edge is not None:
+            aside[(edge.parent, edge.static)] = edge
+        taken = aside.pop((parent, static), None)
+        # Edges set aside whose history is over are forgotten.
+        for key in [k for k, e in aside.items()
+                    if not e.static and (not e.stamps or e.stamps[-1] < stamp - self._cache_ns)]:
+            del aside[key]
+        if not aside:
+            del self._aside[child]
+        if taken is not None and (taken.static or (
+                taken.stamps and taken.stamps[-1] >= stamp - self._cache_ns)):
+            self.parent_switches += 1
+            if edge is not None:
+                self.rival_parents[child] = (edge.parent, parent)
+        else:
+            taken = _Edge(parent, static)
+        self._edges[child] = taken
+        self._chains.clear()
+        return taken
+
     def clear(self, static=False):
         """
         Forget the dynamic history of every edge (the frames stay known).
@@ -463,6 +502,7 @@ class TransformBuffer:
         """
         if static:
             self._edges.clear()
+            self._aside.clear()
             self._chains.clear()
         else:
             self._clear_dynamic()
@@ -472,6 +512,11 @@ class TransformBuffer:
             if not edge.static:
                 edge.stamps = []
                 edge.values = []
+        for aside in self._aside.values():
+            for edge in aside.values():
+                if not edge.static:
+                    edge.stamps = []
+                    edge.values = []
 
     # -- queries ----------------------------------------------------------------------------
 

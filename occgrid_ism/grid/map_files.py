@@ -19,7 +19,7 @@ import tempfile
 import numpy as np
 
 __all__ = ['save_map', 'save_grid', 'load_map', 'atomic_write', 'trinary_image',
-           'OCCUPIED_THRESH', 'FREE_THRESH']
+           'confined_path', 'OCCUPIED_THRESH', 'FREE_THRESH']
 
 FREE, OCCUPIED, UNKNOWN = 254, 0, 205
 
@@ -111,6 +111,46 @@ def _sync_directory(directory):
         pass                                      # some file systems cannot sync a directory
     finally:
         os.close(fd)
+
+
+def confined_path(path, directory):
+    """
+    Return ``path`` resolved (absolute, symbolic links followed), if it lies in ``directory``.
+
+    ``path`` is a map path without extension (relative to the working directory if not
+    absolute); the files written are ``<path>.pgm`` and ``<path>.yaml`` in the directory of
+    the resolved path, so that is what must lie in ``directory`` (itself resolved), at any
+    depth: ``..`` components and symbolic links are followed before the check, and a path
+    that leaves ``directory`` through either is refused. A file name that is itself a symbolic
+    link is harmless: a save renames over the link, it never writes through it.
+
+    Raises
+    ------
+    ValueError
+        Naming the path, where it resolves and the directory, for a path outside it, or an
+        empty path or one that names a directory.
+
+    Examples
+    --------
+    >>> confined_path('/srv/maps/floor1/map', '/srv/maps')
+    '/srv/maps/floor1/map'
+    >>> confined_path('/srv/maps/../etc/map', '/srv/maps')
+    Traceback (most recent call last):
+    ...
+    ValueError: map path '/srv/maps/../etc/map' resolves to '/srv/etc/map', outside the map \
+directory '/srv/maps'
+
+    """
+    if not isinstance(path, str) or not path or path.endswith(('/', os.sep)) or \
+            os.path.basename(path) in ('.', '..'):
+        raise ValueError(f'map path {path!r} must name a file (a path without extension)')
+    root = os.path.realpath(directory)
+    resolved = os.path.join(os.path.realpath(os.path.dirname(os.path.abspath(path))),
+                            os.path.basename(path))
+    if os.path.commonpath([root, os.path.dirname(resolved)]) != root:
+        raise ValueError(f'map path {path!r} resolves to {resolved!r}, outside the map '
+                         f'directory {root!r}')
+    return resolved
 
 
 def atomic_write(path, data):

@@ -53,6 +53,10 @@ class TiledLogOddsGrid:
         Cells along a tile's side, a power of two in [8, 1024].
     max_side : int
         Most cells along either axis :meth:`grow` may reach.
+    max_cells : int, optional
+        Most cells (width times height) :meth:`grow` may reach: the bound on the memory a map
+        takes at publication, about a byte a cell for the published data and 3-4 more while a
+        message is sent (README). None: ``max_side`` squared.
 
     Examples
     --------
@@ -67,7 +71,7 @@ class TiledLogOddsGrid:
     dtype = np.dtype(np.float32)
 
     def __init__(self, spec, clamp_min=0.12, clamp_max=0.97, tile_size=64,
-                 max_side=GridSpec.MAX_CELLS_A_SIDE):
+                 max_side=GridSpec.MAX_CELLS_A_SIDE, max_cells=None):
         if not 0.0 < clamp_min < 0.5 < clamp_max < 1.0:
             raise ValueError(f'clamps must satisfy 0 < clamp_min < 0.5 < clamp_max < 1, got '
                              f'clamp_min={clamp_min!r} clamp_max={clamp_max!r}')
@@ -79,6 +83,12 @@ class TiledLogOddsGrid:
             raise ValueError(f"max_side={max_side!r} must be an integer from the grid's "
                              f'largest side ({max(spec.width, spec.height)}) to '
                              f'{GridSpec.MAX_CELLS_A_SIDE} cells')
+        if max_cells is None:
+            max_cells = int(max_side) ** 2
+        if not (int(max_cells) == max_cells and spec.width * spec.height <= max_cells):
+            raise ValueError(f"max_cells={max_cells!r} must be an integer of at least the grid's "
+                             f'cells ({spec.width} x {spec.height} = {spec.width * spec.height})')
+        self.max_cells = int(max_cells)
         self.clamp_min = float(clamp_min)
         self.clamp_max = float(clamp_max)
         self.log_odds_min = float(logit(clamp_min))
@@ -242,8 +252,10 @@ class TiledLogOddsGrid:
         as many as :attr:`max_side` leaves room for (first below the origin, then beyond the
         far side); the origin moves by whole tiles and no cell changes. With ``holding``, a
         cell ``(gx, gy)``, the map grows only if it then holds that cell (the sensor's: a pose
-        beyond the largest map does not stretch it). Cost: the run table is rewritten and the
-        publish cache, if any, copied into a larger one.
+        beyond the largest map does not stretch it). A map that would exceed
+        :attr:`max_cells` grows only by the tiles that bring ``holding`` in, if those fit.
+        Cost: the run table is rewritten and the publish cache, if any, copied into a larger
+        one.
 
         Returns
         -------
@@ -252,18 +264,20 @@ class TiledLogOddsGrid:
 
         """
         t = self.tile_size
-        grown = []
-        for lo, hi, n in ((x_lo, x_hi, self.spec.width), (y_lo, y_hi, self.spec.height)):
-            room = (self.max_side - n) // t
-            below = min(-(-max(-int(lo), 0) // t), room)
-            above = min(-(-max(int(hi) + 1 - n, 0) // t), room - below)
-            grown.append((below, above))
-        (left, right), (down, up) = grown
-        if not (left or right or down or up):
-            return False
+        left, right, down, up = self._growth(x_lo, y_lo, x_hi, y_hi)
         if holding is not None and not (
                 -left * t <= holding[0] < self.spec.width + right * t and
                 -down * t <= holding[1] < self.spec.height + up * t):
+            return False
+        if ((self.spec.width + (left + right) * t) * (self.spec.height + (down + up) * t) >
+                self.max_cells):
+            if holding is None:
+                return False
+            left, right, down, up = self._growth(holding[0], holding[1], holding[0], holding[1])
+            if ((self.spec.width + (left + right) * t) * (self.spec.height + (down + up) * t) >
+                    self.max_cells):
+                return False
+        if not (left or right or down or up):
             return False
         old_spec, old_cache = self.spec, self._cache_np
         self._offset = (self._offset[0] - left * t, self._offset[1] - down * t)
@@ -286,6 +300,17 @@ class TiledLogOddsGrid:
                 old_cache.reshape(old_spec.height, old_spec.width)
         self.layout += 1
         return True
+
+    def _growth(self, x_lo, y_lo, x_hi, y_hi):
+        """Tiles to add left, right, below and above to hold the cells, within max_side."""
+        t = self.tile_size
+        grown = []
+        for lo, hi, n in ((x_lo, x_hi, self.spec.width), (y_lo, y_hi, self.spec.height)):
+            room = (self.max_side - n) // t
+            below = min(-(-max(-int(lo), 0) // t), room)
+            above = min(-(-max(int(hi) + 1 - n, 0) // t), room - below)
+            grown.extend((below, above))
+        return grown
 
     # -- reading the map --------------------------------------------------------------------
 

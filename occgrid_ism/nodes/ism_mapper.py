@@ -7,7 +7,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from occgrid_ism.geometry.transforms import TransformError
-from occgrid_ism.grid.map_files import save_grid
+from occgrid_ism.grid.map_files import confined_path, save_grid
 from occgrid_ism.ros.conversions import occupancy_grid_msg
 from occgrid_ism.ros.diagnostics import fusion_status
 from occgrid_ism.ros.mapper_config import build_mapper, declare_mapper, RUNTIME_PARAMETERS
@@ -17,6 +17,7 @@ from occgrid_ism.ros.qos import MAP_QOS, sensor_qos, TF_QOS, TF_STATIC_QOS
 from occgrid_ism.ros.range_fusion import RangeFusion
 from occgrid_ism.ros.spin import run_node
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import UInt64
@@ -27,6 +28,12 @@ __all__ = ['IsmMapper', 'main']
 
 #: Seconds between checks of a rolling window's centre against the robot's position.
 FOLLOW_PERIOD = 0.05
+
+#: Seconds without a publisher on robot_pose_topic (type auto) before it is warned about.
+ROBOT_POSE_WAIT = 5.0
+
+#: Most messages of one TF or pose subscription taken ahead of readings at a time.
+TAKE_AT_MOST = 1000
 
 #: Message classes of the robot pose types (see ROBOT_POSE_TYPES).
 _ROBOT_POSE_CLASSES = {'pose_stamped': PoseStamped, 'odometry': Odometry,
@@ -109,8 +116,12 @@ class IsmMapper(Node):
                 return SetParametersResult(
                     successful=False, reason=f'{parameter.name} is read-only while the node '
                     f'runs; allowed at runtime: {", ".join(RUNTIME_PARAMETERS)}')
-        if 'map_path' in changes and not changes['map_path']:
-            return SetParametersResult(successful=False, reason='map_path must not be empty')
+        if 'map_path' in changes:
+            try:
+                confined_path(changes['map_path'], self.map_directory)
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=f'map_path refused: {exc} '
+                                           '(map_directory is fixed at start-up)')
         for name, value in changes.items():
             setattr(self, name, value)
         if changes.keys() & {'pose_tolerance', 'transform_tolerance', 'max_tilt'}:
@@ -139,45 +150,109 @@ class IsmMapper(Node):
 
     def _subscribe_poses(self):
         kinds = {s.pose_kind for s in self.sensors}
+        #: Subscriptions that readings wait for (TF, pose topics), taken ahead of readings.
+        self._pose_inputs = []
         if 'tf' in kinds or (self.rolling_window and not self._follows_pose_topic()):
             # Absolute names, as tf2_ros: a mapper in a namespace still hears the robot's TF.
-            self.create_subscription(TFMessage, '/tf', lambda m: self.fusion.on_tf(
-                m, self._now_ns()), TF_QOS)
-            self.create_subscription(TFMessage, '/tf_static', lambda m: self.fusion.on_tf(
-                m, self._now_ns(), static=True), TF_STATIC_QOS)
-        self._robot_pose_subscribed = False
+            self._pose_inputs.append(self.create_subscription(
+                TFMessage, '/tf', lambda m: self.fusion.on_tf(m, self._now_ns()), TF_QOS))
+            self._pose_inputs.append(self.create_subscription(
+                TFMessage, '/tf_static', lambda m: self.fusion.on_tf(
+                    m, self._now_ns(), static=True), TF_STATIC_QOS))
+        self._robot_pose_subscribed = None           # the type's name once subscribed
         for topic in self.fusion.pose_topics:
             if topic == self.robot_pose_topic and 'mount' in kinds:
                 self._subscribe_robot_pose()
             else:
                 self._subscribe_pose(topic, PoseStamped)
+        self.fusion.publishers = lambda topic: self.count_publishers(
+            self.resolve_topic_name(topic))
+        self.fusion.catch_up = self._take_pose_inputs
 
     def _subscribe_pose(self, topic, msg_type):
-        self.create_subscription(msg_type, topic, lambda m: self.fusion.on_pose(
-            topic, m, self._now_ns()), sensor_qos(self.queue_depth))
+        self._pose_inputs.append(self.create_subscription(
+            msg_type, topic, lambda m: self.fusion.on_pose(topic, m, self._now_ns()),
+            sensor_qos(self.queue_depth)))
+
+    def _take_pose_inputs(self):
+        """
+        Handle the TF and pose messages already received, ahead of the executor's turn.
+
+        The executor takes one message per subscription and turn, so under load (a /tf flood,
+        many sensors) transforms wait in their queue behind readings, and readings waiting for
+        them would give up (``no_transform``) while the answer sits in the queue. The fusion
+        calls this before a reading waits and before one gives up: each queue is emptied (at
+        most one queue depth per call), with the callbacks the executor would have run.
+        """
+        for subscription in self._pose_inputs:
+            for _ in range(TAKE_AT_MOST):
+                try:
+                    with subscription.handle:
+                        taken = subscription.handle.take_message(subscription.msg_type,
+                                                                 subscription.raw)
+                except InvalidHandle:                # destroyed: the node is going down
+                    return
+                if taken is None:
+                    break
+                subscription.callback(taken[0])
 
     def _subscribe_robot_pose(self):
         """Subscribe to the robot pose with its type, or detect the type from the graph."""
+        self._pose_types_warned = set()
+        self._pose_wait_since = time.monotonic()
         if self.robot_pose_type != 'auto':
             self._subscribe_pose(self.robot_pose_topic,
                                  _ROBOT_POSE_CLASSES[self.robot_pose_type])
-            self._robot_pose_subscribed = True
+            self._robot_pose_subscribed = ROBOT_POSE_TYPES[self.robot_pose_type]
+            self._detect_timer = self.create_timer(1.0, self._detect_robot_pose_type)
             return
         self._detect_timer = self.create_timer(0.1, self._detect_robot_pose_type)
         self._detect_robot_pose_type()
 
     def _detect_robot_pose_type(self):
-        if self._robot_pose_subscribed:
-            return
+        """
+        Timer: subscribe to the robot pose type the graph shows, or say why not, once.
+
+        ``auto`` subscribes when exactly one of the pose types is on the topic. Two of them,
+        only other types, or no publisher after ROBOT_POSE_WAIT seconds are warned about once
+        (per set of types); so is a publisher of another pose type than the one subscribed,
+        whose messages never arrive.
+        """
         resolved = self.resolve_topic_name(self.robot_pose_topic)
-        types = dict(self.get_topic_names_and_types()).get(resolved, [])
+        types = sorted(dict(self.get_topic_names_and_types()).get(resolved, []))
         known = [k for k, name in ROBOT_POSE_TYPES.items() if name in types]
-        if len(known) != 1:
-            return
-        self._subscribe_pose(self.robot_pose_topic, _ROBOT_POSE_CLASSES[known[0]])
-        self._robot_pose_subscribed = True
-        self.destroy_timer(self._detect_timer)
-        self.get_logger().info(f'robot pose on {resolved}: {ROBOT_POSE_TYPES[known[0]]}')
+        subscribed = self._robot_pose_subscribed
+        if subscribed is None and len(known) == 1:
+            self._subscribe_pose(self.robot_pose_topic, _ROBOT_POSE_CLASSES[known[0]])
+            self._robot_pose_subscribed = subscribed = ROBOT_POSE_TYPES[known[0]]
+            self.destroy_timer(self._detect_timer)
+            self._detect_timer = self.create_timer(1.0, self._detect_robot_pose_type)
+            self.get_logger().info(f'robot pose on {resolved}: {subscribed}')
+        if subscribed is not None:
+            others = [t for t in types if t != subscribed]
+            text = (f'robot_pose_topic {resolved} also carries {", ".join(others)}: those '
+                    f'messages never reach the mapper, subscribed to {subscribed}; give each '
+                    'type its own topic') if others else None
+        elif len(known) > 1:
+            text = (f'robot_pose_topic {resolved} carries {", ".join(types)}: '
+                    'robot_pose_type auto cannot choose, so nothing is subscribed and readings '
+                    'of mounted sensors are dropped (no_pose); set robot_pose_type to one of '
+                    f'{", ".join(known)}')
+        elif types:
+            text = (f'robot_pose_topic {resolved} carries {", ".join(types)}, no robot pose '
+                    f'type ({", ".join(ROBOT_POSE_TYPES.values())}): nothing is subscribed and '
+                    'readings of mounted sensors are dropped (no_pose); publish one of them or '
+                    'set robot_pose_topic')
+        elif time.monotonic() - self._pose_wait_since > ROBOT_POSE_WAIT:
+            text = (f'no publisher on robot_pose_topic {resolved} after {ROBOT_POSE_WAIT:g} s: '
+                    'readings of mounted sensors are dropped (no_pose); robot_pose_type auto '
+                    'subscribes once one appears')
+        else:
+            text = None
+        key = tuple(types)
+        if text is not None and key not in self._pose_types_warned:
+            self._pose_types_warned.add(key)
+            self.get_logger().warning(text)
 
     def _expire_pending(self):
         if self.fusion.waiting():
@@ -219,9 +294,10 @@ class IsmMapper(Node):
         """
         if self._follows_pose_topic():
             poses = self.fusion.pose_topics.get(self.robot_pose_topic)
-            if poses is None or not poses.poses:
+            latest = None if poses is None else poses.latest()
+            if latest is None:
                 return None
-            x, y, _ = poses.poses[-1][1]
+            x, y, _ = latest[1]
             return x, y
         try:
             transform = self.fusion.tf.buffer.lookup(self.frame_id, self.robot_frame, 0)
@@ -281,8 +357,13 @@ class IsmMapper(Node):
             self._publish_received()
 
     def save(self):
-        """Write the nav2 map_server pair; return the two paths."""
-        return save_grid(self.map_path, self.mapper.grid)
+        """
+        Write the nav2 map_server pair at ``map_path``; return the two paths.
+
+        ``map_path`` is resolved again here (a symbolic link may have appeared since it was
+        set) and must lie in ``map_directory``: ValueError otherwise, nothing written.
+        """
+        return save_grid(confined_path(self.map_path, self.map_directory), self.mapper.grid)
 
     def on_save_map(self, request, response):
         """Service ~/save_map: write the pair (creating missing directories)."""

@@ -10,10 +10,13 @@ __all__ = ['DROP_REASONS', 'FusionCounters', 'Throttle', 'fusion_status']
 #: (NaN), ``out_of_range``, ``bad_limits``, ``bad_fov``; poses: ``no_pose`` (no pose within
 #: ``pose_tolerance``), ``no_transform`` (no transform within ``transform_tolerance``); the
 #: core: ``off_map`` (the footprint cannot touch the map), ``too_large`` (over the cell budget
-#: of one reading), ``rejected`` (another refusal of the core); ``error`` (anything else);
-#: and ``miss_not_fused``: a valid +Inf reading left out by ``fuse_misses: false`` (policy).
+#: of one reading), ``grow_limit`` (a growing map would exceed ``grow_max_side`` or
+#: ``grow_max_cells`` to hold the sensor), ``rejected`` (another refusal of the core);
+#: ``error`` (anything else); and ``miss_not_fused``: a valid +Inf reading left out by
+#: ``fuse_misses: false`` (policy).
 DROP_REASONS = ('too_close', 'invalid', 'out_of_range', 'bad_limits', 'bad_fov', 'no_pose',
-                'no_transform', 'off_map', 'too_large', 'rejected', 'error', 'miss_not_fused')
+                'no_transform', 'off_map', 'too_large', 'grow_limit', 'rejected', 'error',
+                'miss_not_fused')
 
 #: A stamp further in the past than this is left out of the latency figures (a log replayed
 #: with its old stamps, a clock that is not this machine's).
@@ -52,7 +55,14 @@ class FusionCounters:
         self.busy_s = 0.0
         self.bad_pose_messages = 0
         self.bad_transforms = 0
+        #: Poses stored before a newer one of their topic (publishers interleaving).
+        self.poses_out_of_order = 0
+        #: Poses more than a second older than their topic's newest: history cleared.
+        self.pose_jumps_back = 0
+        #: Transforms that gave their child another parent than the one before.
+        self.tf_parent_switches = 0
         self.latency_excluded = 0
+        self._reported = (0, 0)
         self._latencies_ns = []
 
     def count_fused(self, sensor_name, busy_s, stamp, now_ns):
@@ -83,6 +93,12 @@ class FusionCounters:
                     totals[reason] = totals.get(reason, 0) + count
         return totals
 
+    def take_interleaving(self):
+        """Return the poses out of order and TF parent switches since the last call."""
+        now = (self.poses_out_of_order, self.tf_parent_switches)
+        then, self._reported = self._reported, now
+        return now[0] - then[0], now[1] - then[1]
+
     def take_latencies(self):
         """Return the latencies (ns) recorded since the last call, and forget them."""
         latencies, self._latencies_ns = self._latencies_ns, []
@@ -104,7 +120,9 @@ def fusion_status(counters, name, hardware_id, extra=None):
     """
     Build the DiagnosticStatus of the counters, with the latency since the last report.
 
-    WARN while readings are dropped for want of a pose or transform, or by errors.
+    WARN while readings are dropped for want of a pose or transform, or by errors, and while
+    poses arrive out of stamp order or a TF frame switches between two parents (since the last
+    report).
     """
     stats = counters.stats()
     dropped = stats['dropped']
@@ -115,6 +133,9 @@ def fusion_status(counters, name, hardware_id, extra=None):
         'busy_ms_per_reading': 1e3 * stats['busy_s'] / max(stats['fused'], 1),
         'bad_pose_messages': counters.bad_pose_messages,
         'bad_transforms': counters.bad_transforms,
+        'poses_out_of_order': counters.poses_out_of_order,
+        'pose_jumps_back': counters.pose_jumps_back,
+        'tf_parent_switches': counters.tf_parent_switches,
         'latency_excluded': counters.latency_excluded,
     }
     values.update(extra or {})
@@ -127,9 +148,19 @@ def fusion_status(counters, name, hardware_id, extra=None):
         values['latency_p99_ms'] = 1e-6 * ordered[min(len(ordered) - 1,
                                                       int(0.99 * len(ordered)))]
     warn = any(dropped.get(r) for r in ('no_pose', 'no_transform', 'error'))
+    message = f'{stats["fused"]} readings fused, {sum(dropped.values())} dropped'
+    interleaved, switched = counters.take_interleaving()
+    if interleaved:
+        warn = True
+        message += (f'; {interleaved} pose(s) out of stamp order since the last report (two '
+                    'publishers on one pose topic?)')
+    if switched:
+        warn = True
+        message += (f'; {switched} TF parent switch(es) since the last report (a frame with '
+                    'two parents)')
     return DiagnosticStatus(
         level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
         name=name, hardware_id=hardware_id,
-        message=f'{stats["fused"]} readings fused, {sum(dropped.values())} dropped',
+        message=message,
         values=[KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
                 for k, v in values.items()])

@@ -7,10 +7,12 @@ defaults, ranges and checks.
 """
 
 import math
+import os
 from types import SimpleNamespace
 
 from occgrid_ism import kernels
 from occgrid_ism.grid.cells import GridSpec
+from occgrid_ism.grid.map_files import confined_path
 from occgrid_ism.grid.tiles import TILE_SIZES
 from occgrid_ism.mapping import enable_kernels, ISM_KINDS, OccupancyMapper, STORAGE_KINDS
 from occgrid_ism.model.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
@@ -26,6 +28,12 @@ KERNELS = ('numpy', 'numba', 'auto')
 
 __all__ = ['declare_mapper', 'build_mapper', 'read_config', 'EXECUTORS',
            'RUNTIME_PARAMETERS']
+
+#: Default bound on the cells of a growing map: 32 M cells (280 m x 280 m at 5 cm, 113 m at
+#: 2 cm). At publication a map takes about 7 bytes a cell with the node (README: 100 M cells
+#: peak at 700 MB), so some 300 MB: what a robot computer of 4 GB keeps beside its other
+#: nodes. A pose glitched 1 km away would otherwise grow a 5 cm map to 400 M cells (2-3 GB).
+GROW_MAX_CELLS = 32_000_000
 
 #: Executors the node can run on (see ros/spin.py).
 EXECUTORS = ('single_threaded', 'events')
@@ -72,6 +80,10 @@ def declare_mapper(declare):
                '(needs storage: tiled)')
     c.grow_max_side = d('grow_max_side', 20000, 'Most cells a side a growing map reaches',
                         1, GridSpec.MAX_CELLS_A_SIDE)
+    c.grow_max_cells = d('grow_max_cells', GROW_MAX_CELLS,
+                         'Most cells (width x height) a growing map reaches; a reading from a '
+                         'pose beyond that map is dropped (grow_limit)', 1,
+                         GridSpec.MAX_CELLS_A_SIDE ** 2)
     c.rolling_window = d('rolling_window', False,
                          'Keep the grid (width x height cells) centred on the robot, shifted by '
                          'whole cells when it is more than recentre_distance from the centre '
@@ -120,6 +132,9 @@ def declare_mapper(declare):
                           'Message type of robot_pose_topic: auto (detected from the graph) or '
                           f'one of {sorted(ROBOT_POSE_TYPES)}')
     c.map_path = d('map_path', 'map', 'Path, without extension, of ~/save_map files')
+    c.map_directory = d('map_directory', '',
+                        "Directory ~/save_map writes in, fixed at start-up ('': the directory "
+                        'of map_path): a map_path set at runtime must resolve inside it')
     c.save_on_shutdown = d('save_on_shutdown', False, 'Save the map when stopped')
     c.executor_kind = d('executor', 'single_threaded',
                         f'Executor the node runs on, one of {EXECUTORS}; events (rclpy '
@@ -157,6 +172,14 @@ def _validate(c):
     _resolve_prior(c)
     if not c.map_path:
         raise ParameterError("parameter 'map_path' is empty; allowed: a path without extension")
+    given = c.map_directory
+    c.map_directory = os.path.realpath(given or os.path.dirname(os.path.abspath(c.map_path)))
+    try:
+        confined_path(c.map_path, c.map_directory)
+    except ValueError as exc:
+        raise ParameterError(f"parameter 'map_path' is {c.map_path!r}, parameter "
+                             f"'map_directory' {given!r}: {exc}; allowed: a map_path inside "
+                             'map_directory') from None
     _validate_storage(c)
 
 
@@ -170,6 +193,9 @@ def _validate_storage(c):
     if c.grow and c.grow_max_side < max(c.width, c.height):
         raise ParameterError(f"parameter 'grow_max_side' is {c.grow_max_side!r}; allowed: at "
                              f'least the larger of width and height ({max(c.width, c.height)})')
+    if c.grow and c.grow_max_cells < c.width * c.height:
+        raise ParameterError(f"parameter 'grow_max_cells' is {c.grow_max_cells!r}; allowed: at "
+                             f'least width x height ({c.width * c.height})')
     if c.rolling_window:
         if c.storage != 'dense' or c.grow:
             raise ParameterError("parameter 'rolling_window' is true with storage "
@@ -216,7 +242,8 @@ def build_mapper(c):
     mapper = OccupancyMapper(spec, c.ism, c.sectors, c.prior, c.clamp_min, c.clamp_max,
                              c.ring_width or None, position_quantum=c.position_quantum,
                              storage=c.storage, tile_size=c.tile_size, grow=c.grow,
-                             grow_max_side=c.grow_max_side if c.grow else None)
+                             grow_max_side=c.grow_max_side if c.grow else None,
+                             grow_max_cells=c.grow_max_cells if c.grow else None)
     return spec, mapper
 
 

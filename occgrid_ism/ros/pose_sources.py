@@ -7,17 +7,29 @@ mapper's pending queue) or a drop reason. Sources hold plain numbers; the node a
 bag mapper feed them messages.
 """
 
-from collections import deque
+from array import array
+from bisect import bisect_left, bisect_right
 import math
 
 from occgrid_ism.geometry.transforms import TransformBuffer, TransformError
 from occgrid_ism.ros.conversions import planar_pose, stamp_ns
 
 __all__ = ['WAIT', 'StaticPose', 'StampedPoses', 'TfPoses', 'pose_of_message',
-           'ROBOT_POSE_TYPES']
+           'ROBOT_POSE_TYPES', 'POSE_HISTORY', 'MAX_POSES', 'POSE_JUMP_BACK']
 
 #: The answer of a source whose pose for a reading may still arrive.
 WAIT = 'wait'
+
+#: Seconds of poses a pose topic keeps, back from its newest: TF's 10 s (tf2_ros's default).
+POSE_HISTORY = 10.0
+
+#: Most poses a pose topic keeps (32 bytes each, 3.2 MB): 10 s up to 10 kHz; a faster topic
+#: keeps its newest 100,000 poses.
+MAX_POSES = 100_000
+
+#: A pose older than its topic's newest by more than this many seconds is a jump back in time
+#: (a bag loop, a simulator reset) and clears the topic's history, as TF does.
+POSE_JUMP_BACK = 1.0
 
 #: Message types a robot pose topic may carry, by parameter value, with their ROS type names.
 ROBOT_POSE_TYPES = {
@@ -58,23 +70,102 @@ class StampedPoses:
 
     A reading takes the latest pose at or before its stamp, if at most ``tolerance_ns`` older.
     A reading newer than every pose waits for the next one.
+
+    The history is ordered by stamp, as TF's: a pose older than the newest (two publishers
+    interleaving on one topic, a driver and an EKF) is inserted in its place and counted in
+    :attr:`out_of_order`; a pose more than ``jump_back`` seconds older than the newest (a bag
+    played in a loop, a simulator reset) clears the history first, counted in
+    :attr:`jumps_back`. Poses are kept for ``history`` seconds back from the newest, and at most
+    ``max_poses`` of them (the newest), 32 bytes each.
     """
 
     reason = 'no_pose'
 
-    def __init__(self, tolerance_ns, size=512):
+    def __init__(self, tolerance_ns, history=POSE_HISTORY, max_poses=MAX_POSES,
+                 jump_back=POSE_JUMP_BACK):
         self.tolerance_ns = int(tolerance_ns)
-        self.poses = deque(maxlen=size)          # (stamp_ns, (x, y, yaw)), ascending stamps
+        self.history_ns = int(round(float(history) * 1e9))
+        self.max_poses = int(max_poses)
+        self.jump_back_ns = int(round(float(jump_back) * 1e9))
+        if self.history_ns <= 0 or self.max_poses < 1 or self.jump_back_ns <= 0:
+            raise ValueError(f'history={history!r}, max_poses={max_poses!r} and '
+                             f'jump_back={jump_back!r} must be positive')
+        #: Poses stored before a newer one that had arrived first.
+        self.out_of_order = 0
+        #: Poses that went more than ``jump_back`` back in time and cleared the history.
+        self.jumps_back = 0
+        self._clear()
+
+    def _clear(self):
+        # Ascending stamps (ns) from index _start on, and x, y, yaw of each pose flat.
+        self._stamps = array('q')
+        self._values = array('d')
+        self._start = 0
+
+    def __len__(self):
+        """Count the poses kept."""
+        return len(self._stamps) - self._start
 
     def add(self, stamp, pose):
-        """Store a pose; a stamp older than the newest (bag loop, sim reset) clears history."""
-        if self.poses and stamp < self.poses[-1][0]:
-            self.poses.clear()
-        self.poses.append((int(stamp), tuple(pose)))
+        """
+        Store a pose at ``stamp`` (ns) in stamp order.
+
+        Returns
+        -------
+        str
+            ``'in_order'`` (newer than every pose, or the same stamp as one, which it
+            replaces), ``'out_of_order'`` (older than the newest: inserted in its place) or
+            ``'jump_back'`` (more than ``jump_back`` older than the newest: the history was
+            cleared, then the pose stored).
+
+        """
+        stamp = int(stamp)
+        x, y, yaw = (float(v) for v in pose)
+        stamps, values = self._stamps, self._values
+        outcome = 'in_order'
+        if len(self) and stamp < stamps[-1]:
+            if stamp < stamps[-1] - self.jump_back_ns:
+                self.jumps_back += 1
+                self._clear()
+                stamps, values = self._stamps, self._values
+                outcome = 'jump_back'
+            else:
+                k = bisect_left(stamps, stamp, self._start)
+                if stamps[k] == stamp:
+                    values[3 * k:3 * k + 3] = array('d', (x, y, yaw))
+                    return outcome
+                self.out_of_order += 1
+                stamps.insert(k, stamp)
+                values[3 * k:3 * k] = array('d', (x, y, yaw))
+                outcome = 'out_of_order'
+        elif len(self) and stamp == stamps[-1]:
+            values[-3:] = array('d', (x, y, yaw))
+            return outcome
+        if outcome != 'out_of_order':
+            stamps.append(stamp)
+            values.extend((x, y, yaw))
+        self._trim()
+        return outcome
+
+    def _trim(self):
+        """Forget poses older than the history, or beyond the most kept; compact now and then."""
+        stamps = self._stamps
+        start = bisect_left(stamps, stamps[-1] - self.history_ns, self._start)
+        self._start = max(start, len(stamps) - self.max_poses)
+        if self._start > 1024 and 2 * self._start > len(stamps):
+            del stamps[:self._start]
+            del self._values[:3 * self._start]
+            self._start = 0
 
     def newest(self):
         """Stamp of the newest pose, or None."""
-        return self.poses[-1][0] if self.poses else None
+        return self._stamps[-1] if len(self) else None
+
+    def latest(self):
+        """Return ``(stamp, (x, y, yaw))`` of the newest pose, or None."""
+        if not len(self):
+            return None
+        return self._stamps[-1], tuple(self._values[-3:])
 
     def pose_at(self, stamp, frame_id='', final=False):
         """
@@ -86,10 +177,10 @@ class StampedPoses:
         newest = self.newest()
         if newest is None or (stamp > newest and not final):
             return WAIT
-        for t, pose in reversed(self.poses):
-            if t <= stamp:
-                return pose if stamp - t <= self.tolerance_ns else self.reason
-        return self.reason
+        k = bisect_right(self._stamps, stamp, self._start) - 1
+        if k < self._start or stamp - self._stamps[k] > self.tolerance_ns:
+            return self.reason
+        return tuple(self._values[3 * k:3 * k + 3])
 
 
 class TfPoses:

@@ -82,6 +82,13 @@ class RangeFusion:
             self._source[sensor.name] = source
         self._pending = {s.name: deque() for s in self.sensors}
         self._frames_warned = set()
+        self._interleave_warned = set()
+        self._parents_warned = set()
+        #: ``publishers(topic)``: the publisher count of a topic, or None (the node's graph).
+        self.publishers = None
+        #: ``catch_up()``: hand over the pose and TF messages already received but not yet
+        #: handled (the node's subscription queues), before a reading waits or gives up.
+        self.catch_up = None
         self._fov_warned = set()
         self._throttle = Throttle(5.0)
         self.dirty = True
@@ -110,9 +117,13 @@ class RangeFusion:
         pending = self._pending[sensor.name]
         if pending:                              # keep the order of the readings
             self._queue(sensor, msg, now_ns)
-            self._retry(sensor, now_ns)
         elif self._process(sensor, msg, now_ns) == WAIT:
             self._queue(sensor, msg, now_ns)
+        else:
+            return
+        if self.catch_up is not None:
+            self.catch_up()                      # retries the readings it can pose
+        self._retry(sensor, now_ns)
 
     def on_pose(self, topic, msg, now_ns):
         """Store a pose of ``topic`` (PoseStamped, Odometry, PoseWithCovarianceStamped)."""
@@ -127,15 +138,39 @@ class RangeFusion:
             self._frames_warned.add(topic)
             self.log('warning', f'{topic}: poses are in frame {frame!r}, the map in '
                      f'{self.tf.map_frame!r}; they are used as poses in the map frame')
-        self.pose_topics[topic].add(stamp, (x, y, yaw))
+        poses = self.pose_topics[topic]
+        outcome = poses.add(stamp, (x, y, yaw))
+        if outcome == 'out_of_order':
+            self.counters.poses_out_of_order += 1
+            if topic not in self._interleave_warned:
+                self._interleave_warned.add(topic)
+                self.log('warning', f'{topic}: poses arrive out of stamp order (one '
+                         f'{(poses.newest() - stamp) * 1e-6:.1f} ms older than the newest'
+                         f'{self._publishers_text(topic)}): two sources interleave (a driver '
+                         'and an EKF?); each reading takes the latest pose at or before its '
+                         'stamp, whichever sent it (diagnostics: poses_out_of_order)')
+        elif outcome == 'jump_back':
+            self.counters.pose_jumps_back += 1
+            self._warn(('jump', topic), f'{topic}: a pose went back in time more than '
+                       f'{poses.jump_back_ns * 1e-9:g} s (a bag loop or a simulator reset): '
+                       'pose history cleared')
         for sensor in self.sensors:
             if self._pending[sensor.name] and self._source[sensor.name] is \
                     self.pose_topics[topic]:
                 self._retry(sensor, now_ns)
 
+    def _publishers_text(self, topic):
+        count = None if self.publishers is None else self.publishers(topic)
+        return '' if count is None else f'; {count} publisher(s) on the topic'
+
     def on_tf(self, msg, now_ns, static=False):
         """Store the transforms of a tf2_msgs/TFMessage, then fuse readings waiting for them."""
+        buffer = self.tf.buffer
+        switches = buffer.parent_switches
         _, bad, jumped = self.tf.add_message(msg, static)
+        if buffer.parent_switches != switches:
+            self.counters.tf_parent_switches = buffer.parent_switches
+            self._report_parents()
         if bad:
             self.counters.bad_transforms += bad
             self._warn(('tf', static), f'dropped {bad} bad transform(s) (zero or non-finite '
@@ -149,6 +184,8 @@ class RangeFusion:
 
     def expire(self, now_ns):
         """Give readings that waited past their tolerance a last try: fused or dropped."""
+        if self.catch_up is not None and self.waiting():
+            self.catch_up()
         for sensor in self.sensors:
             pending = self._pending[sensor.name]
             if not pending:
@@ -236,6 +273,18 @@ class RangeFusion:
     def _warn(self, key, text, level='warning'):
         if self._throttle.ready(key, time.monotonic()):
             self.log(level, text)
+
+    def _report_parents(self):
+        """Warn once per frame that TF gives two parents (two publishers, likely)."""
+        for child, parents in self.tf.buffer.rival_parents.items():
+            if child in self._parents_warned:
+                continue
+            self._parents_warned.add(child)
+            self.log('warning', f'TF frame {child!r} has two parents, '
+                     f'{" and ".join(repr(p) for p in parents)} (two publishers?): each '
+                     'transform of it switches its parent; lookups take the parent of the '
+                     "newest one, with that parent's own history (diagnostics: "
+                     'tf_parent_switches)')
 
     def _report_tilt(self, frame, tilt):
         self.log('warning', f'frame {frame!r} is tilted {math.degrees(tilt):.1f} deg from the '
