@@ -167,7 +167,7 @@ def test_a_pose_out_of_order_is_inserted_and_a_jump_back_clears():
     assert poses.add(2500 * MS, (3.0, 3.0, 0.0)) == 'in_order'
     assert poses.add(1400 * MS, (4.0, 4.0, 0.0)) == 'jump_back', 'more than a second back'
     assert len(poses) == 1 and poses.jumps_back == 1
-    assert poses.latest() == (1400 * MS, (4.0, 4.0, 0.0))
+    assert poses.newest() == 1400 * MS and poses.latest() == (4.0, 4.0, 0.0)
     fusion, _, logs = _mounted_fusion()
     fusion.on_pose('odom', _odometry(T0 + 5 * 10 ** 9, (1.0, 1.0, 0.0)), T0)
     fusion.on_pose('odom', _odometry(T0, (1.0, 1.0, 0.0)), T0)

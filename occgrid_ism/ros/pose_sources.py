@@ -162,10 +162,8 @@ class StampedPoses:
         return self._stamps[-1] if len(self) else None
 
     def latest(self):
-        """Return ``(stamp, (x, y, yaw))`` of the newest pose, or None."""
-        if not len(self):
-            return None
-        return self._stamps[-1], tuple(self._values[-3:])
+        """Return the newest pose ``(x, y, yaw)``, or None."""
+        return tuple(self._values[-3:]) if len(self) else None
 
     def pose_at(self, stamp, frame_id='', final=False):
         """
