@@ -230,3 +230,32 @@ def test_a_growing_map_refuses_a_far_pose_with_a_count():
     fusion.on_range(sensor, _range(T0, frame='front'), T0)
     assert fusion.counters.stats()['dropped'] == {'grow_limit': 1}
     assert (mapper.spec.width, mapper.spec.height) == (64, 64)
+
+
+def test_a_bag_with_two_pose_publishers_interleaving_is_mapped_whole(tmp_path):
+    from occgrid_ism.tools import map_from_bag
+    from test_map_from_bag import (_core_map, _params_file, _pose, _range, _types, _write_bag,
+                                   T0_NS)
+    ts = _types()
+    messages, received, expected = [], [], []
+    for k in range(40):                          # two publishers, 3 ms apart, 50 Hz each
+        for stamp, pose in ((T0_NS + 20 * MS * k, (0.02 * k, 0.5, 0.1)),
+                            (T0_NS + 20 * MS * k - 3 * MS, (0.02 * k + 0.01, 0.52, 0.12))):
+            messages.append(('/sensor_pose', T0_NS + 20 * MS * k + MS, _pose(ts, stamp, pose)))
+            received.append((stamp, pose))
+        if k >= 2:                               # each reading logged a pose period late
+            stamp = T0_NS + 20 * MS * (k - 2) + 10 * MS
+            messages.append(('/range', T0_NS + 20 * MS * k + 2 * MS,
+                             _range(ts, stamp, 1.5 + 0.05 * (k % 7))))
+            expected.append((_latest_at_or_before(received, stamp, 10 ** 8),
+                             1.5 + 0.05 * (k % 7)))
+    bag = _write_bag(tmp_path / 'bag', messages)
+    params = _params_file(tmp_path / 'p.yaml', {'topic': 'range', 'pose_topic': 'sensor_pose'})
+    config = map_from_bag.read_config(map_from_bag.load_parameters([params]))
+    logs = []
+    result = map_from_bag.map_bag(bag, config, log=lambda level, text: logs.append(text))
+    assert result.fusion.counters.fused == 38, result.fusion.counters.stats()
+    assert_maps_match(result.mapper.grid.log_odds, _core_map(expected).grid.log_odds)
+    assert result.fusion.counters.poses_out_of_order == 40
+    assert any('out of stamp order' in line for line in logs)
+    assert any('poses out of stamp order 40' in line for line in map_from_bag.summary(result))

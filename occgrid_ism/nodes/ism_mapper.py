@@ -178,8 +178,8 @@ class IsmMapper(Node):
         The executor takes one message per subscription and turn, so under load (a /tf flood,
         many sensors) transforms wait in their queue behind readings, and readings waiting for
         them would give up (``no_transform``) while the answer sits in the queue. The fusion
-        calls this before a reading waits and before one gives up: each queue is emptied (at
-        most TAKE_AT_MOST messages per call), with the callbacks the executor would have run.
+        calls this before a reading gives up: each queue is emptied (at most TAKE_AT_MOST
+        messages per call), with the callbacks the executor would have run.
         """
         for subscription in self._pose_inputs:
             for _ in range(TAKE_AT_MOST):

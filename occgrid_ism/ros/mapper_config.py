@@ -29,10 +29,11 @@ KERNELS = ('numpy', 'numba', 'auto')
 __all__ = ['declare_mapper', 'build_mapper', 'read_config', 'EXECUTORS',
            'RUNTIME_PARAMETERS']
 
-#: Default bound on the cells of a growing map: 32 M cells (280 m x 280 m at 5 cm, 113 m at
-#: 2 cm). At publication a map takes about 7 bytes a cell with the node (README: 100 M cells
-#: peak at 700 MB), so some 300 MB: what a robot computer of 4 GB keeps beside its other
-#: nodes. A pose glitched 1 km away would otherwise grow a 5 cm map to 400 M cells (2-3 GB).
+#: Default bound on the cells of a growing map: 32 M cells (283 m x 283 m at 5 cm, 113 m at
+#: 2 cm). A map costs about 4.3 bytes a cell at publication beyond its tiles (the publish
+#: cache, rclpy's message, DDS's kept sample: BENCHMARKS.md, "Large maps"), so some 140 MB and
+#: 65 ms a publication, what a 4 GB robot computer keeps beside nav2 (whose costmap copies
+#: the map again). A pose glitched 1 km away would otherwise grow a 5 cm map to 400 M cells.
 GROW_MAX_CELLS = 32_000_000
 
 #: Executors the node can run on (see ros/spin.py).

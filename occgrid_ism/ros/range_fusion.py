@@ -87,8 +87,9 @@ class RangeFusion:
         #: ``publishers(topic)``: the publisher count of a topic, or None (the node's graph).
         self.publishers = None
         #: ``catch_up()``: hand over the pose and TF messages already received but not yet
-        #: handled (the node's subscription queues), before a reading waits or gives up.
+        #: handled (the node's subscription queues), before a waiting reading gives up.
         self.catch_up = None
+        self._catching_up = False
         self._fov_warned = set()
         self._throttle = Throttle(5.0)
         self.dirty = True
@@ -117,13 +118,9 @@ class RangeFusion:
         pending = self._pending[sensor.name]
         if pending:                              # keep the order of the readings
             self._queue(sensor, msg, now_ns)
+            self._retry(sensor, now_ns)
         elif self._process(sensor, msg, now_ns) == WAIT:
             self._queue(sensor, msg, now_ns)
-        else:
-            return
-        if self.catch_up is not None:
-            self.catch_up()                      # retries the readings it can pose
-        self._retry(sensor, now_ns)
 
     def on_pose(self, topic, msg, now_ns):
         """Store a pose of ``topic`` (PoseStamped, Odometry, PoseWithCovarianceStamped)."""
@@ -154,6 +151,8 @@ class RangeFusion:
             self._warn(('jump', topic), f'{topic}: a pose went back in time more than '
                        f'{poses.jump_back_ns * 1e-9:g} s (a bag loop or a simulator reset): '
                        'pose history cleared')
+        if self._catching_up:
+            return
         for sensor in self.sensors:
             if self._pending[sensor.name] and self._source[sensor.name] is \
                     self.pose_topics[topic]:
@@ -178,14 +177,28 @@ class RangeFusion:
         if jumped:
             self.log('warning', 'TF went back in time (a bag loop or a simulator reset): '
                      'transform history cleared')
+        if self._catching_up:
+            return
         for sensor in self.sensors:
             if self._pending[sensor.name] and sensor.pose_kind == 'tf':
                 self._retry(sensor, now_ns)
 
     def expire(self, now_ns):
-        """Give readings that waited past their tolerance a last try: fused or dropped."""
-        if self.catch_up is not None and self.waiting():
-            self.catch_up()
+        """
+        Give readings that waited past their tolerance a last try: fused or dropped.
+
+        Before any reading gives up, ``catch_up`` (if set) hands over the pose and TF messages
+        that arrived meanwhile but wait in a queue (a busy node): stored all, the waiting
+        readings tried once after them.
+        """
+        if self.catch_up is not None and not self._catching_up and any(
+                pending and pending[0][0] <= now_ns - self._wait_ns(sensor)
+                for sensor, pending in ((s, self._pending[s.name]) for s in self.sensors)):
+            self._catching_up = True             # store, without a retry per message
+            try:
+                self.catch_up()
+            finally:
+                self._catching_up = False
         for sensor in self.sensors:
             pending = self._pending[sensor.name]
             if not pending:

@@ -327,6 +327,10 @@ def summary(result):
     if counters.bad_pose_messages or counters.bad_transforms:
         lines.append(f'bad pose messages {counters.bad_pose_messages}, bad transforms '
                      f'{counters.bad_transforms}')
+    if counters.poses_out_of_order or counters.pose_jumps_back or counters.tf_parent_switches:
+        lines.append(f'poses out of stamp order {counters.poses_out_of_order} (publishers '
+                     f'interleaving), pose jumps back {counters.pose_jumps_back}, TF parent '
+                     f'switches {counters.tf_parent_switches} (a frame with two parents)')
     return lines
 
 
