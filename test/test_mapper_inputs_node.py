@@ -126,7 +126,7 @@ def test_a_reading_whose_transform_sits_in_the_tf_queue_is_fused_not_expired(tmp
         for dt in (0, 100_000_000):
             t = now.__class__(nanoseconds=stamp + dt, clock_type=now.clock_type).to_msg()
             tf.publish(_tf('map', 'base_link', t, 0.2))
-        time.sleep(0.5)
+        time.sleep(1.0)                          # delivered to the node's queue meanwhile
         reading = Range(field_of_view=math.radians(20), min_range=0.1, max_range=4.0,
                         range=1.0)
         reading.header.frame_id = 'sonar'
