@@ -6,9 +6,9 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
-from occgrid_ism.grid.map_files import save_grid
+from occgrid_ism.grid.map_files import confined_path, save_grid
 from occgrid_ism.ros.diagnostics import fusion_status, stats_lines
-from occgrid_ism.ros.inputs import mapper_inputs, TF_TYPE
+from occgrid_ism.ros.inputs import mapper_inputs, RANGE_TYPE, TF_TYPE
 from occgrid_ism.ros.map_output import MapOutput
 from occgrid_ism.ros.mapper_config import (build_mapper, declare_mapper, RUNTIME_PARAMETERS,
                                            unknown_error, unknown_hint, unknown_parameters)
@@ -22,6 +22,7 @@ from occgrid_ism.ros.spin import run_node
 from occgrid_ism.ros.window import FOLLOW_PERIOD, WindowFollower
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import UInt64
@@ -52,6 +53,12 @@ def _fixed_reason(name):
     return (f'{name} is read-only while the node runs: the grid, the sensors and their '
             'footprints are built from it at start-up; set it in the parameter file or with -p '
             f'and restart the node. Allowed at runtime: {", ".join(RUNTIME_PARAMETERS)}')
+
+#: Seconds without a publisher on robot_pose_topic (type auto) before it is warned about.
+ROBOT_POSE_WAIT = 5.0
+
+#: Most messages of one TF or pose subscription taken ahead of readings at a time.
+TAKE_AT_MOST = 1000
 
 
 class IsmMapper(Node):
@@ -88,9 +95,16 @@ class IsmMapper(Node):
         self.received_pub = self.create_publisher(UInt64, '~/readings_received', MAP_QOS)
         # Absolute, where diagnostic aggregators listen (as diagnostic_updater publishes).
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._robot_pose_subscribed = False
+        self._robot_pose_subscribed = None           # the type's name once subscribed
+        self._pose_types_warned = set()
+        self._pose_wait_since = time.monotonic()
+        #: Subscriptions that readings wait for (TF, pose topics), taken ahead of readings.
+        self._pose_inputs = []
         for item in mapper_inputs(self.fusion, self.config, self.window):
             self._subscribe(item)
+        self.fusion.publishers = lambda topic: self.count_publishers(
+            self.resolve_topic_name(topic))
+        self.fusion.catch_up = self._take_pose_inputs
         self.create_service(Trigger, '~/save_map', self.on_save_map)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self._periodic = {}
@@ -187,8 +201,12 @@ class IsmMapper(Node):
                 changes[parameter.name] = parameter.value
             elif parameter.name != 'use_sim_time' and self.has_parameter(parameter.name):
                 return SetParametersResult(successful=False, reason=_fixed_reason(parameter.name))
-        if 'map_path' in changes and not changes['map_path']:
-            return SetParametersResult(successful=False, reason='map_path must not be empty')
+        if 'map_path' in changes:
+            try:
+                confined_path(changes['map_path'], self.map_directory)
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=f'map_path refused: {exc} '
+                                           '(map_directory is fixed at start-up)')
         for name, value in changes.items():
             setattr(self, name, value)
         if changes.keys() & {'pose_tolerance', 'transform_tolerance', 'max_tilt'}:
@@ -237,30 +255,94 @@ class IsmMapper(Node):
 
     def _subscribe(self, item):
         """Subscribe to one input; a robot pose of several possible types waits for its type."""
-        if len(item.types) > 1:
+        robot_pose = item.topic == self.robot_pose_topic and \
+            any(s.pose_kind == 'mount' for s in self.sensors)
+        if robot_pose:
+            # The graph is watched: for the type (auto), and for publishers of other types.
             self._robot_pose_input = item
-            self._detect_timer = self.create_timer(0.1, self._detect_robot_pose_type)
-            self._detect_robot_pose_type()
-            return
+            self._detect_timer = self.create_timer(0.1 if len(item.types) > 1 else 1.0,
+                                                   self._detect_robot_pose_type)
+            if len(item.types) > 1:
+                self._detect_robot_pose_type()
+                return
+            self._robot_pose_subscribed = item.types[0]
         self._subscribe_as(item, _MESSAGE_CLASSES[item.types[0]])
 
     def _subscribe_as(self, item, msg_type):
         qos = _INPUT_QOS.get(item.kind) or sensor_qos(self.queue_depth)
-        self.create_subscription(msg_type, item.topic,
-                                 lambda msg: item.feed(msg, self._now_ns()), qos)
+        subscription = self.create_subscription(msg_type, item.topic,
+                                                lambda msg: item.feed(msg, self._now_ns()), qos)
+        if item.types[0] != RANGE_TYPE:
+            self._pose_inputs.append(subscription)
+
+    def _take_pose_inputs(self):
+        """
+        Handle the TF and pose messages already received, ahead of the executor's turn.
+
+        The executor takes one message per subscription and turn, so under load (a /tf flood,
+        many sensors) transforms wait in their queue behind readings, and readings waiting for
+        them would give up (``no_transform``) while the answer sits in the queue. The fusion
+        calls this before a reading gives up: each queue is emptied (at most TAKE_AT_MOST
+        messages per call), with the callbacks the executor would have run.
+        """
+        for subscription in self._pose_inputs:
+            for _ in range(TAKE_AT_MOST):
+                try:
+                    with subscription.handle:
+                        taken = subscription.handle.take_message(subscription.msg_type,
+                                                                 subscription.raw)
+                except InvalidHandle:                # destroyed: the node is going down
+                    return
+                if taken is None:
+                    break
+                subscription.callback(taken[0])
 
     def _detect_robot_pose_type(self):
-        if self._robot_pose_subscribed:
-            return
-        resolved = self.resolve_topic_name(self._robot_pose_input.topic)
-        types = dict(self.get_topic_names_and_types()).get(resolved, [])
-        known = [name for name in self._robot_pose_input.types if name in types]
-        if len(known) != 1:
-            return
-        self._subscribe_as(self._robot_pose_input, _MESSAGE_CLASSES[known[0]])
-        self._robot_pose_subscribed = True
-        self.destroy_timer(self._detect_timer)
-        self.get_logger().info(f'robot pose on {resolved}: {known[0]}')
+        """
+        Timer: subscribe to the robot pose type the graph shows, or say why not, once.
+
+        ``auto`` subscribes when exactly one of the pose types is on the topic. Two of them,
+        only other types, or no publisher after ROBOT_POSE_WAIT seconds are warned about once
+        (per set of types); so is a publisher of another type than the one subscribed, whose
+        messages never arrive.
+        """
+        item = self._robot_pose_input
+        resolved = self.resolve_topic_name(item.topic)
+        types = sorted(dict(self.get_topic_names_and_types()).get(resolved, []))
+        known = [name for name in item.types if name in types]
+        subscribed = self._robot_pose_subscribed
+        if subscribed is None and len(known) == 1:
+            self._subscribe_as(item, _MESSAGE_CLASSES[known[0]])
+            self._robot_pose_subscribed = subscribed = known[0]
+            self.destroy_timer(self._detect_timer)
+            self._detect_timer = self.create_timer(1.0, self._detect_robot_pose_type)
+            self.get_logger().info(f'robot pose on {resolved}: {subscribed}')
+        if subscribed is not None:
+            others = [t for t in types if t != subscribed]
+            text = (f'robot_pose_topic {resolved} also carries {", ".join(others)}: those '
+                    f'messages never reach the mapper, subscribed to {subscribed}; give each '
+                    'type its own topic') if others else None
+        elif len(known) > 1:
+            names = [k for k, v in ROBOT_POSE_TYPES.items() if v in known]
+            text = (f'robot_pose_topic {resolved} carries {", ".join(types)}: '
+                    'robot_pose_type auto cannot choose, so nothing is subscribed and readings '
+                    'of mounted sensors are dropped (no_pose); set robot_pose_type to one of '
+                    f'{", ".join(names)}')
+        elif types:
+            text = (f'robot_pose_topic {resolved} carries {", ".join(types)}, no robot pose '
+                    f'type ({", ".join(item.types)}): nothing is subscribed and readings of '
+                    'mounted sensors are dropped (no_pose); publish one of them or set '
+                    'robot_pose_topic')
+        elif time.monotonic() - self._pose_wait_since > ROBOT_POSE_WAIT:
+            text = (f'no publisher on robot_pose_topic {resolved} after {ROBOT_POSE_WAIT:g} s: '
+                    'readings of mounted sensors are dropped (no_pose); robot_pose_type auto '
+                    'subscribes once one appears')
+        else:
+            text = None
+        key = tuple(types)
+        if text is not None and key not in self._pose_types_warned:
+            self._pose_types_warned.add(key)
+            self.get_logger().warning(text)
 
     def _expire_pending(self):
         if self.fusion.waiting():
@@ -333,8 +415,13 @@ class IsmMapper(Node):
             self._publish_received()
 
     def save(self):
-        """Write the nav2 map_server pair; return the two paths."""
-        return save_grid(self.map_path, self.mapper.grid)
+        """
+        Write the nav2 map_server pair at ``map_path``; return the two paths.
+
+        ``map_path`` is resolved again here (a symbolic link may have appeared since it was
+        set) and must lie in ``map_directory``: ValueError otherwise, nothing written.
+        """
+        return save_grid(confined_path(self.map_path, self.map_directory), self.mapper.grid)
 
     def on_save_map(self, request, response):
         """Service ~/save_map: write the pair (creating missing directories)."""
