@@ -445,7 +445,7 @@ def test_offline_map_of_a_recorded_run_equals_the_live_map(tmp_path):
     with open(os.path.join(ROOT, 'config', 'mapper.yaml')) as f:
         mapper_params = yaml.safe_load(f)['ism_mapper']['ros__parameters']
     mapper_params.update(map_path=str(tmp_path / 'online'), save_on_shutdown=True,
-                         publish_rate=20.0)
+                         publish_rate=20.0, map_values='probability')   # P, cell for cell
     mapper_file = tmp_path / 'mapper.yaml'
     # A node in a namespace takes only the sections naming it there (or wildcards).
     sections = {'/**/ism_mapper': {'ros__parameters': mapper_params}}
