@@ -54,6 +54,7 @@ import argparse
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -462,13 +463,16 @@ def _node_once(a, resolution, store):
         rclpy.try_shutdown()
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
-    fused = [line for line in out.splitlines() if 'fused ' in line]
+    # The mapper's last stats line: 'readings: R received, F fused (...), M misses not fused,
+    # D dropped (...)'.
+    counts = re.findall(r'readings: \d+ received, (\d+) fused .*?, \d+ misses not fused, '
+                        r'(\d+) dropped', out)
     drops = [line for line in out.splitlines() if 'dropped a reading (' in line]
     reasons = sorted({line.split('dropped a reading (')[1].split(':')[0].split(')')[0]
                       for line in drops})
     status.update({'cells': n * n, 'maps': len(maps),
-                   'fused': fused[-1].split('fused ')[1].split()[0] if fused else '?',
-                   'dropped': (fused[-1].split('dropped ')[1].split(':')[0] if fused else '?')
+                   'fused': counts[-1][0] if counts else '?',
+                   'dropped': (counts[-1][1] if counts else '?')
                    + (f' ({", ".join(reasons)})' if reasons else ''), 'sent': sent})
     return status
 

@@ -199,4 +199,4 @@ def test_the_installed_mapper_in_a_namespace_hears_the_robot_tf():
         proc.send_signal(2)
         out, _ = proc.communicate(timeout=15)
     assert proc.returncode == 0, out
-    assert 'fused 10 readings' in out and 'dropped 0' in out, out
+    assert 'readings: 10 received, 10 fused' in out and ', 0 dropped' in out, out
