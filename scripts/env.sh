@@ -13,6 +13,10 @@
 #      install/setup.bash is sourced, so the ament index finds occgrid_ism as `ros2 run` does.
 #   4. DDS stays on this machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and a ROS_DOMAIN_ID of
 #      this run's own unless OCCGRID_ISM_KEEP_DOMAIN_ID=1 keeps the caller's.
+#
+# Sourced by an interactive shell, it does all of that at once (occgrid_ism_shell_setup), on the
+# caller's ROS_DOMAIN_ID (ROS's default 0 when unset) and says which; scripts/run.sh does the
+# same before it runs an executable.
 
 OCCGRID_ISM_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export OCCGRID_ISM_ROOT
