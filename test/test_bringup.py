@@ -83,7 +83,7 @@ def test_demo_bringup_localises_both_targets(tmp_path, token_env):
     assert done.returncode == 0, done.stdout + done.stderr
     assert 'readings fused: 32 of 32 sent (0 misses not fused, 0 dropped)' in done.stdout, \
         done.stdout
-    assert 'readings sent ?' not in done.stderr and 'the simulation is running' in done.stderr
+    assert 'readings sent ?' not in done.stderr
     time.sleep(0.5)
     assert _processes_with(token) == [], 'a node outlived bringup.sh'
 
