@@ -212,12 +212,11 @@ def child_startup(out):
 
 def child_stages(out):
     """
-    Time the warm-up of enable_kernels stage by stage (its readings, one ISM and storage at once).
+    Time the warm-up of enable_kernels stage by stage (its readings, an ISM and storage at a time).
 
     With an empty cache a stage compiles what the stages before it did not: the seconds say
     what a warm-up of only the configured ISM and storage would cost.
     """
-    import math as m
     from occgrid_ism import kernels
     from occgrid_ism.grid.cells import GridSpec
     from occgrid_ism.mapping import ISM_KINDS, OccupancyMapper, STORAGE_KINDS
@@ -230,9 +229,9 @@ def child_stages(out):
             start, cpu = time.perf_counter(), time.process_time()
             mapper = OccupancyMapper(GridSpec(0.05, 64, 64, -1.6, -1.6), ism=ism, prior=0.01,
                                      storage=storage, tile_size=16)
-            for yaw in (0.3, m.pi - 0.1):
+            for yaw in (0.3, math.pi - 0.1):
                 mapper.integrate(model, (0.01, 0.02, yaw), 0.6)
-                mapper.integrate(model, (0.01, 0.02, yaw), m.inf)
+                mapper.integrate(model, (0.01, 0.02, yaw), math.inf)
             stages.append((f'{ism} {storage}', time.perf_counter() - start,
                            time.process_time() - cpu))
     with open(out, 'w') as f:
