@@ -54,6 +54,7 @@ def _fixed_reason(name):
             'footprints are built from it at start-up; set it in the parameter file or with -p '
             f'and restart the node. Allowed at runtime: {", ".join(RUNTIME_PARAMETERS)}')
 
+
 #: Seconds without a publisher on robot_pose_topic (type auto) before it is warned about.
 ROBOT_POSE_WAIT = 5.0
 
