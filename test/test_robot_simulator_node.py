@@ -80,7 +80,7 @@ class _Peer:
         self.node.create_subscription(TFMessage, '/tf', self.tf.append, TF_QOS)
         self.node.create_subscription(TFMessage, '/tf_static', self.static.append,
                                       TF_STATIC_QOS)
-        self.node.create_subscription(Odometry, base + 'odom', self.odom.append, 10)
+        self.node.create_subscription(Odometry, base + 'odom', self.odom.append, 100)
         self.node.create_subscription(OccupancyGrid, base + 'scene_map', self.maps.append,
                                       MAP_QOS)
         self.node.create_subscription(UInt64, base + 'robot_simulator/path_done',
@@ -159,10 +159,15 @@ def test_ranges_tf_tree_and_odometry_of_one_robot():
         # nav_msgs/Odometry: the same pose as odom -> base_link, at the same stamps.
         assert peer.odom and {(o.header.frame_id, o.child_frame_id) for o in peer.odom} == \
             {('odom', 'base_link')}
+        # /tf arrives in order (reliable), but may lag odom when the spin stops: every odom
+        # stamp up to the last /tf received has its transform.
         by_stamp = {_sec(t.header.stamp): t.transform.translation.x for t in bases}
-        for o in peer.odom:
+        paired = [o for o in peer.odom if _sec(o.header.stamp) <= max(by_stamp)]
+        assert len(paired) >= 5
+        for o in paired:
             assert o.pose.pose.position.x == pytest.approx(by_stamp[_sec(o.header.stamp)])
-        assert peer.odom[len(moving) // 2].twist.twist.linear.x == pytest.approx(1.0)
+        driving = [o for o in paired if 0.1 < _sec(o.header.stamp) - start < duration - 0.1]
+        assert driving and all(o.twist.twist.linear.x == pytest.approx(1.0) for o in driving)
         assert len(peer.maps) == 1 and set(peer.maps[0].data) == {0, 100}
 
 

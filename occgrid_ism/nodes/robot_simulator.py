@@ -28,6 +28,10 @@ from tf2_msgs.msg import TFMessage
 _PREFIX = re.compile(r'^([A-Za-z][A-Za-z0-9_]*/)*$')
 _FRAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 
+#: Seconds every Range topic must have had a reader before the path starts
+#: (``wait_for_subscribers``).
+SUBSCRIBER_GRACE = 0.5
+
 
 def _transform(stamp, parent, child, pose):
     msg = TransformStamped()
@@ -84,7 +88,8 @@ class RobotSimulator(Node):
                  65536)
         map_resolution = d('map_resolution', 0.02, 'Cell edge of scene_map, metres', 0.001, 1.0)
         self.wait_for_subscribers = d('wait_for_subscribers', True,
-                                      'Start driving once every range topic has a reader')
+                                      'Start driving once every range topic has had a reader '
+                                      'for 0.5 s')
         self.exit_after_path = d('exit_after_path', False, 'Exit 1 s after the path is driven')
 
         if not _PREFIX.match(prefix):
@@ -139,6 +144,7 @@ class RobotSimulator(Node):
         self.sent = 0
         self.done = False
         self.start_wall = None          # time.monotonic() at the path's start
+        self._subscribed_since = None   # time.monotonic() since every Range topic has a reader
         self.start_stamp = None         # nanoseconds of the ROS time at the path's start
         self.final = None               # last base pose, held after the path
         self.next_hold = 0.0
@@ -209,14 +215,27 @@ class RobotSimulator(Node):
         description.update(declare_model_overrides(self._declare, p))
         return description
 
+    def _subscribers_settled(self):
+        """
+        Whether every Range topic has had a subscriber for :data:`SUBSCRIBER_GRACE` seconds.
+
+        Discovery matches a subscribing node's endpoints one by one: the grace lets its other
+        subscriptions (``/tf``, ``odom``) match too before the first messages go out.
+        """
+        if min(p.get_subscription_count() for p in self.range_pubs.values()) == 0:
+            self._subscribed_since = None
+            return False
+        if self._subscribed_since is None:
+            self._subscribed_since = time.monotonic()
+        return time.monotonic() - self._subscribed_since >= SUBSCRIBER_GRACE
+
     def _stamp(self, t):
         return Time(nanoseconds=self.start_stamp + round(t * 1e9)).to_msg()
 
     def tick(self):
         """Timer: publish every event whose simulated time has come."""
         if self.start_wall is None:
-            if self.wait_for_subscribers and \
-                    min(p.get_subscription_count() for p in self.range_pubs.values()) == 0:
+            if self.wait_for_subscribers and not self._subscribers_settled():
                 return
             self.start_wall = time.monotonic()
             self.start_stamp = self.get_clock().now().nanoseconds
