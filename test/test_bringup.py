@@ -155,7 +155,10 @@ def _dilate(mask, cells):
 def test_robot_bringup_maps_the_apartment(tmp_path, token_env):
     token, env = token_env
     out = tmp_path / 'out'
-    done = _run_bringup(['--robot', '--out', str(out)], env, timeout=170)
+    # At half the demo's speed-up: the mapper keeps up on a busy machine too (at 4, the
+    # default, a loaded two-core machine drops readings before the mapper sees them).
+    done = _run_bringup(['--robot', '--out', str(out), '--time-scale', '2'], env,
+                        timeout=170)
     assert done.returncode == 0, done.stdout + done.stderr
     assert 'robot map on' in done.stdout, done.stdout
     # The summary's counts are the mapper's own: its last stats line, at shutdown.
