@@ -68,14 +68,8 @@ def _simulator_parameters():
 
 
 def _transform(stamp, parent, child, pose):
-    from geometry_msgs.msg import TransformStamped
-    from occgrid_ism.ros.conversions import pose_msg
-    msg = TransformStamped()
-    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, parent, child
-    p = pose_msg(*pose)
-    msg.transform.translation.x, msg.transform.translation.y = p.position.x, p.position.y
-    msg.transform.rotation = p.orientation
-    return msg
+    from occgrid_ism.ros.conversions import transform_msg
+    return transform_msg(stamp, parent, child, pose)
 
 
 def record(bag, time_scale):

@@ -70,7 +70,11 @@ PY
     )
     mapper_args+=(-p "origin:=$grid_origin" -p "width:=$grid_width" -p "height:=$grid_height")
   fi
-  [ -n "$time_scale" ] && sim_args+=(-p "time_scale:=$time_scale")
+  if [ -n "$time_scale" ]; then
+    # A ROS parameter override takes "2" as an integer; time_scale is a double.
+    case "$time_scale" in *.*|*[eE]*) ;; *) time_scale="$time_scale.0" ;; esac
+    sim_args+=(-p "time_scale:=$time_scale")
+  fi
   [ "$live" = 1 ] && sim_args+=(-p laps:=0)
 else
   simulator=scan_simulator

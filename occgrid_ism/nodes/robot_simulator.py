@@ -4,12 +4,11 @@ import re
 import sys
 import time
 
-from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
 from occgrid_ism.grid.cells import GridSpec
 from occgrid_ism.model.presets import PRESETS
-from occgrid_ism.ros.conversions import occupancy_grid_msg, pose_msg, range_msg
+from occgrid_ism.ros.conversions import occupancy_grid_msg, pose_msg, range_msg, transform_msg
 from occgrid_ism.ros.parameters import ParameterError, startup_declare
 from occgrid_ism.ros.qos import MAP_QOS, TF_QOS, TF_STATIC_QOS
 from occgrid_ism.ros.sensor_setup import declare_model_overrides
@@ -31,15 +30,6 @@ _FRAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 #: Seconds every Range topic must have had a reader before the path starts
 #: (``wait_for_subscribers``).
 SUBSCRIBER_GRACE = 0.5
-
-
-def _transform(stamp, parent, child, pose):
-    msg = TransformStamped()
-    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, parent, child
-    p = pose_msg(*pose)
-    msg.transform.translation.x, msg.transform.translation.y = p.position.x, p.position.y
-    msg.transform.rotation = p.orientation
-    return msg
 
 
 class RobotSimulator(Node):
@@ -167,7 +157,7 @@ class RobotSimulator(Node):
 
         now = self.get_clock().now().to_msg()
         self.tf_static_pub.publish(TFMessage(transforms=[
-            _transform(now, self.base_frame, prefix + s.name, s.mount) for s in self.ring]))
+            transform_msg(now, self.base_frame, prefix + s.name, s.mount) for s in self.ring]))
         xmin, ymin, xmax, ymax = self.scene.bounds
         spec = GridSpec(map_resolution, max(1, round((xmax - xmin) / map_resolution)),
                         max(1, round((ymax - ymin) / map_resolution)), xmin, ymin,
@@ -266,8 +256,8 @@ class RobotSimulator(Node):
     def _publish_base(self, event):
         stamp = self._stamp(event.stamp)
         self.tf_pub.publish(TFMessage(transforms=[
-            _transform(stamp, self.map_frame, self.odom_frame, event.map_to_odom),
-            _transform(stamp, self.odom_frame, self.base_frame, event.odom)]))
+            transform_msg(stamp, self.map_frame, self.odom_frame, event.map_to_odom),
+            transform_msg(stamp, self.odom_frame, self.base_frame, event.odom)]))
         odom = Odometry()
         odom.header.stamp, odom.header.frame_id = stamp, self.odom_frame
         odom.child_frame_id = self.base_frame

@@ -3,15 +3,15 @@
 from array import array
 import math
 
-from geometry_msgs.msg import Pose
+from geometry_msgs.msg import Pose, TransformStamped
 from map_msgs.msg import OccupancyGridUpdate
 from nav_msgs.msg import OccupancyGrid
 import numpy as np
 from occgrid_ism.geometry.transforms import normalize_quaternion, Transform
 from sensor_msgs.msg import Range
 
-__all__ = ['pose_xyyaw', 'planar_pose', 'pose_msg', 'range_msg', 'stamp_ns', 'transform_parts',
-           'occupancy_grid_msg', 'occupancy_grid_update_msg']
+__all__ = ['pose_xyyaw', 'planar_pose', 'pose_msg', 'transform_msg', 'range_msg', 'stamp_ns',
+           'transform_parts', 'occupancy_grid_msg', 'occupancy_grid_update_msg']
 
 
 def transform_parts(position, orientation):
@@ -50,6 +50,16 @@ def pose_msg(x, y, yaw):
     msg = Pose()
     msg.position.x, msg.position.y = float(x), float(y)
     msg.orientation.z, msg.orientation.w = math.sin(yaw / 2.0), math.cos(yaw / 2.0)
+    return msg
+
+
+def transform_msg(stamp, parent, child, pose):
+    """Return the ``TransformStamped`` of ``child`` at planar ``pose`` in ``parent``."""
+    msg = TransformStamped()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, parent, child
+    p = pose_msg(*pose)
+    msg.transform.translation.x, msg.transform.translation.y = p.position.x, p.position.y
+    msg.transform.rotation = p.orientation
     return msg
 
 
