@@ -230,12 +230,7 @@ class IsmPlan:
         log_p1 = cum * q
         plan.log_p1_end = float(log_p1[-1] + log_e_r[-1]) if n_rings else 0.0
         plan._set_ring_terms(model, ring_range, log_p1)
-        w_miss = table[ring_count]
-        w_miss -= d_r
-        np.maximum(w_miss, 0.0, out=w_miss)
-        w_miss *= plan.p1
-        plan.p1_w_miss = w_miss
-        plan.w_hit = d_r
+        _set_miss_weights(plan, table[ring_count], d_r)
         de = np.multiply(mass, e_g, out=e_g)
         plan.h = de + d_r
         de *= p / (1.0 - p)
@@ -340,12 +335,7 @@ class IsmPlan:
         plan.log_p1_end = float(log_p1[-1] + log_e_r[-1]) if n_rings else 0.0
         plan._set_ring_terms(model, ring_range, log_p1)
         table = _occupied_table(q, int(ring_size.max()) + 1 if n_rings else 1)
-        w_miss = table[ring_size]
-        w_miss -= d_r
-        np.maximum(w_miss, 0.0, out=w_miss)
-        w_miss *= plan.p1
-        plan.p1_w_miss = w_miss
-        plan.w_hit = d_r
+        _set_miss_weights(plan, table[ring_size], d_r)
         log_e_r -= q
         plan.miss_keep = -np.expm1(log_e_r, out=log_e_r)
 
@@ -479,6 +469,21 @@ class IsmPlan:
             return np.log(ratio, out=ratio).astype(np.float32)
         return space.table_llr(*terms, np.ascontiguousarray(self.h),
                                np.ascontiguousarray(self.m), np.ascontiguousarray(self._count))
+
+
+def _set_miss_weights(plan, occupied, d_r):
+    """
+    Set a plan's per-ring weights of a miss and of a hit (eq 21, 33).
+
+    ``occupied`` is, per ring, the chance that some cell of the ring is occupied (a fresh array
+    the plan keeps); ``d_r`` the ring's detection mass. A ring misses with what is occupied
+    beyond its detection, weighted by the chance every ring before it is empty.
+    """
+    occupied -= d_r
+    np.maximum(occupied, 0.0, out=occupied)
+    occupied *= plan.p1
+    plan.p1_w_miss = occupied
+    plan.w_hit = d_r
 
 
 def _occupied_table(q, size):
