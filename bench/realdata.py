@@ -24,7 +24,9 @@ import numpy as np
 from occgrid_ism.datasets.carmen import beam_angles, LaserScan, read_carmen
 from occgrid_ism.datasets.laser_truth import LaserCounts
 from occgrid_ism.datasets.virtual_sensors import VirtualRing
-from occgrid_ism.evaluation.metrics import map_quality, Nav2RangeBaseline, navigation_metrics
+from occgrid_ism.em_fusion import EmMapper
+from occgrid_ism.evaluation.metrics import (map_quality, Nav2RangeBaseline, navigation_metrics,
+                                            path_blocked)
 from occgrid_ism.grid.cells import GridSpec, KNOWN_LOG_ODDS
 from occgrid_ism.grid.map_files import load_map, save_map
 from occgrid_ism.mapping import OccupancyMapper
@@ -54,14 +56,16 @@ APARTMENT_LOOP = [(1.2, 1.2), (3.8, 1.5), (4.0, 3.5), (6.5, 3.5), (10.8, 3.6), (
                   (4.0, 6.5), (4.0, 7.4), (1.0, 7.4), (1.0, 5.5), (2.0, 5.0), (2.0, 3.2),
                   (1.2, 1.2)]
 
-METHODS = ('exact', 'B1', 'B3', 'nav2')
+METHODS = ('exact', 'B1', 'B3', 'nav2', 'em', 'em-online')
 
 
 class Case:
     """One log (or the simulated scene) on one grid, with its ground truth."""
 
-    def __init__(self, name, scans, spec, truth_occupied, truth_free, note='', hits=None):
+    def __init__(self, name, scans, spec, truth_occupied, truth_free, note='', hits=None,
+                 poses=None):
         self.name = name
+        self.poses = [s.pose for s in scans] if poses is None else poses   # where it drove
         self.hits = hits                     # laser hits per cell (a log's truth), or None
         self.scans = scans
         self.spec = spec
@@ -99,7 +103,8 @@ def log_case(path, resolution, stride, truth_range):
     spec = grid_around([s.pose for s in log.scans], resolution, truth_range + 0.5)
     occ, free, hits = laser_truth(log.scans, spec, truth_range)
     name = os.path.basename(path).split('.')[0]
-    return Case(name, log.scans[::stride], spec, occ, free, f'{len(log.scans)} scans', hits)
+    return Case(name, log.scans[::stride], spec, occ, free, f'{len(log.scans)} scans', hits,
+                [s.pose for s in log.scans])
 
 
 def path_poses(waypoints, step):
@@ -222,6 +227,40 @@ def run_ism(case, model, readings, method, prior):
             len(readings) / elapsed, dropped)
 
 
+def run_em(case, model, readings, prior, args, strength, miss_blocks, window=None):
+    """
+    Fuse the readings by EM; return ``(probability, known, readings/s, dropped, note)``.
+
+    Offline (``window`` None): every reading, iterated to convergence. Online: a window of
+    ``window`` readings, settled every ``args.em_settle_every`` readings as the node does on
+    its timer.
+    """
+    mapper = EmMapper(case.spec, prior=prior, prior_strength=strength,
+                      false_alarm=args.em_false_alarm, miss_blocks=miss_blocks,
+                      window_readings=window,
+                      iterations=args.em_iterations, max_iterations=args.em_max_iterations)
+    mapper.prepare_discs(model)
+    dropped = {}
+    start = time.perf_counter()
+    settles = []
+    for i, (pose, z) in enumerate(readings):
+        try:
+            mapper.integrate(model, pose, z)
+        except ValueError as exc:
+            reason = getattr(exc, 'reason', type(exc).__name__)
+            dropped[reason] = dropped.get(reason, 0) + 1
+        if window is not None and (i + 1) % args.em_settle_every == 0:
+            settles.append(mapper.settle())
+    last = mapper.settle()
+    settles.append(last)
+    elapsed = time.perf_counter() - start
+    shape = (case.spec.height, case.spec.width)
+    note = (f'{last.iterations} iterations, change {last.change:.2g}, {elapsed:.1f} s'
+            if window is None else f'window {window}, {len(settles)} settles, {elapsed:.1f} s')
+    return (mapper.probability(), mapper.grid.known().reshape(shape), len(readings) / elapsed,
+            dropped, note)
+
+
 def saved_thresholds():
     """``(occupied_thresh, free_thresh)`` of a map as map_io.save_map writes its YAML."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -235,6 +274,8 @@ def score(case, probability, known, seen, thresholds):
     """Navigation metrics, AUC and Brier on the cells the truth knows and a reading saw."""
     occ, free = case.truth_occupied, case.truth_free
     q = navigation_metrics(probability, known, occ, free, seen, *thresholds)
+    q['path_blocked'] = path_blocked(probability, known, case.spec, case.poses,
+                                     occupied_thresh=thresholds[0])
     quality = map_quality(probability, seen & (occ | free), occ)
     q['auc'], q['brier'] = quality['auc'], quality['brier']
     return q
@@ -281,8 +322,8 @@ def row(cells):
 
 
 HEADER = ['log', 'cell', 'FOV', 'method', 'prior', 'rho /m2', 'free recall', 'false occ',
-          'false occ > 1 cell', 'occ hit', 'unsafe free', 'unsafe free alone', 'AUC', 'Brier',
-          'readings/s']
+          'false occ > 1 cell', 'false occ > 2 cells', 'occ hit', 'unsafe free',
+          'unsafe free alone', 'path blocked', 'AUC', 'Brier', 'readings/s']
 
 
 def result_row(case, resolution, fov, method, prior, q, rate):
@@ -293,8 +334,9 @@ def result_row(case, resolution, fov, method, prior, q, rate):
     else:
         cells += [f'{prior:.3g}', f'{density_from_prior(prior, resolution):.3g}']
     cells += [f'{q["free_recall"]:.3f}', f'{q["false_occupied"]:.4f}',
-              f'{q["false_occupied_far"]:.4f}', f'{q["occupied_hit"]:.3f}',
-              f'{q["unsafe_free"]:.4f}', f'{q["unsafe_free_alone"]:.4f}', f'{q["auc"]:.3f}',
+              f'{q["false_occupied_far"]:.4f}', f'{q["false_occupied_beyond_2"]:.4f}',
+              f'{q["occupied_hit"]:.3f}', f'{q["unsafe_free"]:.4f}',
+              f'{q["unsafe_free_alone"]:.4f}', f'{q["path_blocked"]:.4f}', f'{q["auc"]:.3f}',
               f'{q["brier"]:.3f}', f'{rate:,.0f}']
     return row(cells)
 
@@ -311,14 +353,26 @@ def evaluate_case(case, resolution, fov, priors, args, thresholds):
           file=sys.stderr)
     for method in args.methods:
         for prior in (priors if method != 'nav2' else [None]):
-            if method == 'nav2':
-                (p, known, rate), dropped = nav2, {}
-            else:
-                p, known, rate, dropped = run_ism(case, model, readings, method, prior)
-            q = score(case, p, known, seen, thresholds)
-            print(result_row(case, resolution, fov, method, prior, q, rate), flush=True)
-            if dropped:
-                print(f'  dropped: {dropped}', file=sys.stderr)
+            variants = [(method, None)]
+            if method.startswith('em'):
+                variants = [(f'{method} s={s:g} mu={mu:g}', (s, mu)) for s in args.em_strengths
+                            for mu in args.em_miss_blocks]
+            for label, em in variants:
+                note = ''
+                if method == 'nav2':
+                    (p, known, rate), dropped = nav2, {}
+                elif em is not None:
+                    window = args.em_window if method == 'em-online' else None
+                    p, known, rate, dropped, note = run_em(case, model, readings, prior, args,
+                                                           *em, window)
+                else:
+                    p, known, rate, dropped = run_ism(case, model, readings, method, prior)
+                q = score(case, p, known, seen, thresholds)
+                print(result_row(case, resolution, fov, label, prior, q, rate), flush=True)
+                if note:
+                    print(f'  {label}: {note}', file=sys.stderr)
+                if dropped:
+                    print(f'  dropped: {dropped}', file=sys.stderr)
             if args.diagnose:
                 diagnose(case, p, known, seen, thresholds)
 
@@ -353,9 +407,20 @@ def parse_args(argv):
                         'scene raster')
     parser.add_argument('--diagnose', action='store_true',
                         help='print where the false occupied and unsafe free cells lie')
+    parser.add_argument('--em-strengths', type=float, nargs='+', default=[2.0],
+                        help='EM: Beta prior weights a + b, readings')
+    parser.add_argument('--em-false-alarm', type=float, default=0.01)
+    parser.add_argument('--em-miss-blocks', type=float, nargs='+', default=[1.0],
+                        help='EM: probability that missed nearest targets end a reading')
+    parser.add_argument('--em-iterations', type=int, default=2,
+                        help='EM online: iterations per settle')
+    parser.add_argument('--em-max-iterations', type=int, default=50)
+    parser.add_argument('--em-window', type=int, default=2000, help='EM online: readings')
+    parser.add_argument('--em-settle-every', type=int, default=300,
+                        help='EM online: readings between two settles')
     args = parser.parse_args(argv)
     for method in args.methods:
-        if method not in ('exact', 'nav2') and not (method[:1] == 'B' and method[1:].isdigit()):
+        if method not in ('exact', 'nav2', 'em', 'em-online') and not (method[:1] == 'B' and method[1:].isdigit()):
             parser.error(f'method {method!r} is not exact, nav2 or B<sectors>')
     if args.stride < 1:
         parser.error(f'--stride {args.stride} must be a positive integer')

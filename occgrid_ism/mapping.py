@@ -210,9 +210,18 @@ class OccupancyMapper:
         """Return the grid's current geometry (it changes when the grid grows or shifts)."""
         return self.grid.spec
 
-    def footprint(self, model, pose):
-        """Return, as a Footprint, the map cells a reading of ``model`` at ``pose`` updates."""
-        return self._view(model, pose, keep=True).footprint()
+    def footprint(self, model, pose, keep=True):
+        """
+        Return, as a Footprint, the map cells a reading of ``model`` at ``pose`` updates.
+
+        ``keep=False`` places it without an ISM plan and keeps nothing (for a fusion that
+        needs the geometry alone, pose after pose).
+        """
+        if keep:
+            return self._view(model, pose, keep=True).footprint()
+        if self.grid.layout != self._layout:
+            self._view(model, pose)              # clears the views of the old layout
+        return self._place(model, tuple(float(v) for v in pose), with_plan=False).footprint()
 
     def _view(self, model, pose, keep=False):
         """
@@ -253,7 +262,7 @@ class OccupancyMapper:
         sectors = None if self.ism == 'exact' else self.sectors
         return prepare_ism(model, footprint, self.prior, sectors) if len(footprint) else None
 
-    def _place(self, model, pose):
+    def _place(self, model, pose, with_plan=True):
         if not all(math.isfinite(v) for v in pose):
             raise ValueError(f'pose={pose!r} must be finite')
         self._check_reach(model, pose)
@@ -264,7 +273,7 @@ class OccupancyMapper:
         # A yaw of many turns would leave no room for the FOV's edges (yaw +- half == yaw).
         pose = (pose[0], pose[1], math.remainder(pose[2], 2.0 * math.pi))
         if not uses_discs:
-            return self._place_exactly(model, pose)
+            return self._place_exactly(model, pose, with_plan)
         (ix, iy), offset = self._lattice_point(pose)
         disc = self._disc(offset, model)
         yaw, half = pose[2], model.fov / 2.0
@@ -288,7 +297,7 @@ class OccupancyMapper:
             if idx is None:
                 idx = disc.footprint_indices(yaw, half)
             cells, on_grid = self._on_map(disc.dx[idx] + ix, disc.dy[idx] + iy)
-        if cells.size == 0:
+        if cells.size == 0 or not with_plan:
             plan = None
         elif self.ism == 'sectoral':
             plan = IsmPlan.sector_rings(model, disc.ring_range, count, mass, self.prior)
@@ -339,7 +348,7 @@ class OccupancyMapper:
             return [0.0]
         return [k * q for k in range(int(math.ceil(1.0 / q - 1e-9)))]
 
-    def _place_exactly(self, model, pose):
+    def _place_exactly(self, model, pose, with_plan=True):
         """
         Place a reading by its exact pose, as :meth:`Footprint.from_grid` computes it.
 
@@ -356,7 +365,7 @@ class OccupancyMapper:
         fp = Footprint.from_grid(window, pose, model, self.ring_width)
         cells, on_grid = self._on_map(fp.cells % window.width + ix0,
                                       fp.cells // window.width + iy0)
-        plan = self._plan(model, fp) if cells.size else None
+        plan = self._plan(model, fp) if cells.size and with_plan else None
         return _View(cells, on_grid, plan, lambda: fp)
 
     def _on_map(self, gx, gy):
@@ -500,6 +509,10 @@ class OccupancyMapper:
         dx, dy = round((x - cx) / res), round((y - cy) / res)
         self.grid.shift(dx, dy)
         return dx, dy
+
+    def settle(self):
+        """Return None: every reading is in the grid once integrated (EmMapper iterates here)."""
+        return None
 
     def reset(self):
         """Clear the grid (footprints stay cached: the geometry did not change)."""

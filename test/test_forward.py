@@ -12,28 +12,30 @@ from occgrid_ism.model.sensor_model import SensorModel
 MODEL = SensorModel(0.4, 0.9, 0.05, 0.02, 2.0, 0.1, 0.1, 2.0)
 
 
-def brute_force(rings, masses, belief, z, model, false_alarm):
+def brute_force(rings, masses, belief, z, model, false_alarm, miss_blocks=1.0):
     """
     ``p(z)`` and ``P(o(c) | z)`` by summing over every occupancy pattern of the cells.
 
     The SM as the paper states it: the nearest ring holding an occupied cell is the target set,
     its PD the chi-mass of its occupied cells, ``kappa`` eq 7; no occupied cell: ``PD = 0``.
+    With ``miss_blocks`` below 1, missed targets end the reading only with that probability;
+    otherwise the next occupied ring's targets are the sensor's chance, and so on.
     """
     n = len(rings)
     total = 0.0
     occupied_mass = np.zeros(n)
+    b = 1.0 if math.isinf(z) else math.exp(model.log_miss_density(z))
     for pattern in itertools.product((0, 1), repeat=n):
         prob = np.prod([p if o else 1.0 - p for o, p in zip(pattern, belief)])
-        occ = [i for i in range(n) if pattern[i]]
-        b = 1.0 if math.isinf(z) else math.exp(model.log_miss_density(z))
-        if occ:
-            nearest = min(rings[i] for i in occ)
-            pd = sum(masses[i] for i in occ if rings[i] == nearest)
-            r = (nearest + 0.5) * 0.1
+        occupied_rings = sorted({rings[i] for i in range(n) if pattern[i]})
+        kappa, reach = 0.0, 1.0
+        for ring in occupied_rings:
+            pd = sum(masses[i] for i in range(n) if pattern[i] and rings[i] == ring)
+            r = (ring + 0.5) * 0.1
             a = 0.0 if math.isinf(z) else math.exp(float(model.log_detection_density(z, r)))
-            kappa = pd * a + (1.0 - pd) * b
-        else:
-            kappa = b
+            kappa += reach * (pd * a + miss_blocks * (1.0 - pd) * b)
+            reach *= (1.0 - miss_blocks) * (1.0 - pd)
+        kappa += reach * b
         uniform = 0.0 if math.isinf(z) else 1.0 / (model.r_max - model.r_min)
         like = (1.0 - false_alarm) * kappa + false_alarm * uniform
         total += prob * like
@@ -52,14 +54,15 @@ def batch_of(rings, masses, z):
 
 @pytest.mark.parametrize('z', [0.35, 0.62, 1.3, 1.95, math.inf])
 @pytest.mark.parametrize('false_alarm', [0.0, 0.05])
-@pytest.mark.parametrize('seed', range(4))
-def test_likelihood_and_posteriors_match_enumeration(z, false_alarm, seed):
+@pytest.mark.parametrize('miss_blocks', [1.0, 0.6, 0.0])
+@pytest.mark.parametrize('seed', range(3))
+def test_likelihood_and_posteriors_match_enumeration(z, false_alarm, miss_blocks, seed):
     rng = np.random.default_rng(seed)
     rings = np.sort(rng.integers(2, 14, size=9))
     masses = rng.uniform(0.0, 0.25, size=9)
     belief = rng.uniform(0.0, 1.0, size=9) ** 2
-    p, post = brute_force(rings, masses, belief, z, MODEL, false_alarm)
-    terms = forward_terms(batch_of(rings, masses, z), belief, MODEL, false_alarm)
+    p, post = brute_force(rings, masses, belief, z, MODEL, false_alarm, miss_blocks)
+    terms = forward_terms(batch_of(rings, masses, z), belief, MODEL, false_alarm, miss_blocks)
     assert terms.log_likelihood[0] == pytest.approx(math.log(p), abs=1e-9)
     np.testing.assert_allclose(terms.posterior, post, atol=1e-9)
     # The ratio is what the posterior says about the belief: logit(post) - logit(belief).
@@ -111,3 +114,16 @@ def test_a_reading_of_no_cell_is_the_empty_fov():
 def test_a_false_alarm_rate_outside_zero_one_is_refused():
     with pytest.raises(ValueError, match='false_alarm'):
         forward_terms(batch_of([1], [0.5], 0.2), [0.5], MODEL, 1.0)
+    with pytest.raises(ValueError, match='miss_blocks'):
+        forward_terms(batch_of([1], [0.5], 0.2), [0.5], MODEL, 0.0, 1.5)
+
+
+def test_a_cell_of_little_mass_hides_little_when_misses_let_the_reading_through():
+    # An occupied-looking cell at the FOV's edge before a detection: the paper's SM says it
+    # would have ended the reading, so the detection empties it; with misses passing, it
+    # keeps nearly its belief.
+    rings, masses, z = [3, 8], [0.01, 0.5], 0.85
+    strict = forward_terms(batch_of(rings, masses, z), [0.5, 0.5], MODEL, 0.01, 1.0)
+    lenient = forward_terms(batch_of(rings, masses, z), [0.5, 0.5], MODEL, 0.01, 0.0)
+    assert strict.posterior[0] < 0.01
+    assert lenient.posterior[0] == pytest.approx(0.5, abs=0.01)

@@ -13,13 +13,14 @@ LAYERS = (
     ('model', 'geometry'),
     ('ism', 'grid'),
     ('mapping',),
+    ('em_fusion',),
     ('sim', 'datasets', 'evaluation'),
     ('ros',),
     ('nodes', 'tools'),
 )
 
 #: The ROS-free core: every layer below ``ros``.
-CORE = {p for layer in LAYERS[:5] for p in layer}
+CORE = {p for layer in LAYERS[:LAYERS.index(('ros',))] for p in layer}
 
 #: Top-level modules the core must never import: ROS client libraries and message packages.
 ROS_MODULES = ('rclpy', 'rcl_interfaces', 'rosidl_runtime_py', 'rosbags', 'tf2_ros',

@@ -19,7 +19,7 @@ from occgrid_ism.grid.map_files import FREE_THRESH, OCCUPIED_THRESH
 from scipy.stats import rankdata
 
 __all__ = ['roc_auc', 'map_quality', 'target_errors', 'navigation_metrics', 'near_cells',
-           'robot_map_summary', 'Nav2RangeBaseline', 'OCCUPIED_THRESH', 'FREE_THRESH']
+           'path_blocked', 'robot_map_summary', 'Nav2RangeBaseline', 'OCCUPIED_THRESH', 'FREE_THRESH']
 
 OCCUPIED_P = 0.65
 
@@ -147,6 +147,7 @@ def navigation_metrics(probability, known, truth_occupied, truth_free, scored=No
         ``unsafe_free`` (truly occupied marked free / truly occupied); NaN with an empty
         denominator. ``false_occupied_far``: the part of ``false_occupied`` more than one cell
         from any truly occupied cell (not the smear of an obstacle's own outline);
+        ``false_occupied_beyond_2``: the part more than two cells from one;
         ``unsafe_free_alone``: the part of ``unsafe_free`` with no cell marked occupied within
         one cell (an obstacle the map misses, not one it places a cell off).
         ``n_free``, ``n_occupied``: the denominators.
@@ -179,10 +180,53 @@ def navigation_metrics(probability, known, truth_occupied, truth_free, scored=No
         'occupied_hit': share(near_marked, occ, n_occ),
         'unsafe_free': share(marked_free, occ, n_occ),
         'false_occupied_far': share(marked_occ & ~near_cells(truth_occupied), free, n_free),
+        'false_occupied_beyond_2': share(marked_occ & ~near_cells(near_cells(truth_occupied)),
+                                         free, n_free),
         'unsafe_free_alone': share(marked_free & ~near_marked, occ, n_occ),
         'n_free': n_free,
         'n_occupied': n_occ,
     }
+
+
+def path_blocked(probability, known, spec, poses, radius=0.2, occupied_thresh=OCCUPIED_THRESH):
+    """
+    Share of the robot's own poses whose disc of ``radius`` holds a cell marked occupied.
+
+    The robot stood at each pose, so a planner given the map would think it had collided there:
+    a passage it drove through reads as blocked. A cell is in the disc when its centre is within
+    ``radius`` of the pose; marked occupied when known and ``P > occupied_thresh``. Poses off
+    the map are not counted; 0 for no pose.
+
+    Examples
+    --------
+    >>> from occgrid_ism.grid.cells import GridSpec
+    >>> p = np.zeros((10, 10)); p[5, 7] = 1.0
+    >>> spec = GridSpec(0.1, 10, 10)
+    >>> path_blocked(p, None, spec, [(0.55, 0.55), (0.25, 0.25)])
+    0.5
+
+    """
+    p = np.asarray(probability, dtype=float)
+    known = np.ones(p.shape, bool) if known is None else np.asarray(known, dtype=bool)
+    marked = known & (p > occupied_thresh)
+    res = spec.resolution
+    reach = int(math.ceil(radius / res)) + 1
+    offsets = np.arange(-reach, reach + 1)
+    blocked = counted = 0
+    for point in poses:
+        ix = math.floor((point[0] - spec.origin_x) / res)
+        iy = math.floor((point[1] - spec.origin_y) / res)
+        if not (0 <= ix < spec.width and 0 <= iy < spec.height):
+            continue
+        counted += 1
+        gx, gy = ix + offsets, iy + offsets
+        gx, gy = gx[(gx >= 0) & (gx < spec.width)], gy[(gy >= 0) & (gy < spec.height)]
+        cx = spec.origin_x + (gx + 0.5) * res - point[0]
+        cy = spec.origin_y + (gy + 0.5) * res - point[1]
+        inside = cx[None, :] ** 2 + cy[:, None] ** 2 <= radius * radius
+        if np.any(marked[np.ix_(gy, gx)] & inside):
+            blocked += 1
+    return blocked / counted if counted else 0.0
 
 
 def robot_map_summary(probability, known, truth, spec, path, occupied_thresh=OCCUPIED_THRESH,

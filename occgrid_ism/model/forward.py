@@ -184,7 +184,7 @@ def _reading_sums(values, starts):
     return total[starts[1:]] - total[starts[:-1]]
 
 
-def forward_terms(batch, belief, model, false_alarm=0.0):
+def forward_terms(batch, belief, model, false_alarm=0.0, miss_blocks=1.0):
     """
     Evaluate the SM on a batch of readings given the beliefs of their cells.
 
@@ -199,6 +199,11 @@ def forward_terms(batch, belief, model, false_alarm=0.0):
     false_alarm : float
         Probability, in [0, 1), that a reading is a detection drawn uniformly over
         ``[r_min, r_max]`` whatever the map holds.
+    miss_blocks : float
+        Probability, in [0, 1], that missed nearest targets end the reading as a missed
+        detection (eq 7's second term), as the paper's SM has it (1); otherwise the sensor
+        goes on to the farther rings, so that an undetected cell at the edge of the FOV does
+        not hide what lies behind it (0: a ring is passed whenever its targets are missed).
 
     Returns
     -------
@@ -221,6 +226,9 @@ def forward_terms(batch, belief, model, false_alarm=0.0):
     """
     if not 0.0 <= false_alarm < 1.0:
         raise ValueError(f'false_alarm={false_alarm!r} must lie in [0, 1)')
+    if not 0.0 <= miss_blocks <= 1.0:
+        raise ValueError(f'miss_blocks={miss_blocks!r} must lie in [0, 1]')
+    mu = float(miss_blocks)
     pi = np.clip(np.asarray(belief, dtype=float), 0.0, MAX_BELIEF)
     m = batch.mass
     z = batch.z
@@ -233,10 +241,11 @@ def forward_terms(batch, belief, model, false_alarm=0.0):
     span = model.r_max - model.r_min
     inside = ~miss & (z >= model.r_min) & (z <= model.r_max)
     uniform = np.where(inside, 1.0 / span if span > 0.0 else 0.0, 0.0)
-    # Per group: log Q_j, D_j, a_j, and E_j from the rings before it.
+    # Per ring: Q_j (empty), D_j (expected PD), and what a reading reaching it does there:
+    # detect (D_j), end as a miss (mu (1 - Q_j - D_j)), or pass on to the next ring.
     n_groups = batch.group_range.size
     if n_groups:
-        log_q = np.add.reduceat(np.log1p(-pi), starts) if m.size else np.zeros(0)
+        log_q = np.add.reduceat(np.log1p(-pi), starts)
         d = np.add.reduceat(pi * m, starts)
     else:
         log_q, d = np.zeros(0), np.zeros(0)
@@ -244,26 +253,36 @@ def forward_terms(batch, belief, model, false_alarm=0.0):
     finite_group = ~miss[gr]
     a[finite_group] = np.exp(model.log_detection_density(z[gr[finite_group]],
                                                          batch.group_range[finite_group]))
-    log_e, _, _ = _exclusive_within(log_q, batch.reading_start)
-    e = np.exp(log_e)
-    occupied_ring = -np.expm1(log_q)
+    blocked = mu * np.maximum(-np.expm1(log_q) - d, 0.0)
+    if mu == 1.0:
+        log_pass = log_q                           # exactly: a ring is passed when empty
+    else:
+        log_pass = np.log(np.maximum(1.0 - d - blocked, 0.0))
+    log_reach, _, _ = _exclusive_within(log_pass, batch.reading_start)
+    reach = np.exp(log_reach)
     bg = b[gr]
-    t = e * (d * a + np.maximum(occupied_ring - d, 0.0) * bg)
+    t = reach * (d * a + blocked * bg)
     s_before, _, _ = _exclusive_within(t, batch.reading_start)
-    e_end = np.exp(_reading_sums(log_q, batch.reading_start))
-    p_sm = _reading_sums(t, batch.reading_start) + e_end * b
+    reach_end = np.exp(_reading_sums(log_pass, batch.reading_start))
+    p_sm = _reading_sums(t, batch.reading_start) + reach_end * b
+    # What lies beyond each ring: p_sm minus the rings up to it.
+    beyond = p_sm[gr] - s_before - t
     keep = 1.0 - false_alarm
     p = np.maximum(keep * p_sm + false_alarm * uniform, _P_FLOOR)
-    # Per entry: p(z | o(c)) and p(z | e(c)).
+    # Per entry: p(z | o(c)), its ring surely occupied, the rings beyond scaled by its pass.
     g = batch.entry_group
     r = gr[g]
     d_forced = d[g] + (1.0 - pi) * m
-    p_occ = keep * (s_before[g] + e[g] * (d_forced * a[g] + (1.0 - d_forced) * bg[g])) \
-        + false_alarm * uniform[r]
+    pass_forced = (1.0 - mu) * (1.0 - d_forced)
+    pass_now = np.exp(log_pass[g])
+    scale = np.divide(pass_forced, pass_now, out=np.zeros_like(pass_forced),
+                      where=pass_now > 0.0)
+    p_occ = keep * (s_before[g] + reach[g] * (d_forced * a[g] + mu * (1.0 - d_forced) * bg[g])
+                    + scale * np.maximum(beyond[g], 0.0)) + false_alarm * uniform[r]
     p_occ = np.maximum(p_occ, _P_FLOOR)
     posterior = np.minimum(pi * p_occ / p[r], 1.0)
     p_empty = np.maximum((p[r] - pi * p_occ) / (1.0 - pi), _P_FLOOR)
     log_ratio = np.log(p_occ) - np.log(p_empty)
-    detection = keep * e[g] * pi * m * a[g] / p[r]
+    detection = keep * reach[g] * pi * m * a[g] / p[r]
     return ForwardTerms(np.log(p), posterior, log_ratio, detection,
                         false_alarm * uniform / p)

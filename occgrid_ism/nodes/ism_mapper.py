@@ -392,6 +392,7 @@ class IsmMapper(Node):
         """
         if self.window is not None:
             self.window.follow()
+        self.mapper.settle()
         self.map_output.publish(self.mapper.grid, self.get_clock().now().to_msg())
         self._publish_received()
         self._map_publications += 1
@@ -422,7 +423,9 @@ class IsmMapper(Node):
         ``map_path`` is resolved again here (a symbolic link may have appeared since it was
         set) and must lie in ``map_directory``: ValueError otherwise, nothing written.
         """
-        return save_grid(confined_path(self.map_path, self.map_directory), self.mapper.grid)
+        path = confined_path(self.map_path, self.map_directory)
+        self.mapper.settle()
+        return save_grid(path, self.mapper.grid)
 
     def on_save_map(self, request, response):
         """Service ~/save_map: write the pair (creating missing directories)."""

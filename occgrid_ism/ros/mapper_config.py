@@ -14,6 +14,7 @@ from occgrid_ism import kernels
 from occgrid_ism.grid.cells import GridSpec, MAP_VALUES
 from occgrid_ism.grid.map_files import confined_path
 from occgrid_ism.grid.tiles import TILE_SIZES
+from occgrid_ism.em_fusion import EmMapper, FUSION_KINDS
 from occgrid_ism.mapping import enable_kernels, ISM_KINDS, OccupancyMapper, STORAGE_KINDS
 from occgrid_ism.model.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
 from occgrid_ism.ros.parameter_files import FileParameters, NODE_PARAMETERS
@@ -95,6 +96,26 @@ def declare_mapper(declare):
     c.robot_frame = d('robot_frame', 'base_link',
                       'TF frame a rolling window follows (robot_pose_topic instead when a '
                       'sensor has a mount)')
+    c.fusion = d('fusion', 'log_odds', f'How readings become the map, one of {FUSION_KINDS}: '
+                 'log_odds (the ISM of each reading added to the grid) or em (EM over the forward '
+                 'sensor model on a window of recent readings, explaining away; needs storage: '
+                 'dense, no grow or rolling window)')
+    c.em_window_readings = d('em.window_readings', 3000,
+                             'fusion em: readings the EM iterates over; older ones are frozen '
+                             'into the map', 1, 1_000_000)
+    c.em_iterations = d('em.iterations', 2, 'fusion em: EM iterations at each map publication',
+                        1, 100)
+    c.em_max_iterations = d('em.max_iterations', 50,
+                            'fusion em: most EM iterations of map_from_bag over a whole bag',
+                            1, 10_000)
+    c.em_prior_strength = d('em.prior_strength', 1.0,
+                            'fusion em: weight of the prior of each cell, readings', 0.01, 1e4)
+    c.em_false_alarm = d('em.false_alarm', 0.01,
+                         'fusion em: probability that a reading is a false alarm', 0.0, 0.99)
+    c.em_miss_blocks = d('em.miss_blocks', 0.5,
+                         'fusion em: probability that missed nearest targets end a reading as '
+                         "a miss (1: the paper's SM; below, the sensor may see past them)",
+                         0.0, 1.0)
     c.ism = d('ism', 'sectoral', f'Inverse sensor model, one of {ISM_KINDS}')
     c.sectors = d('sectors', 3, 'Sectors B of the sectoral ISM', 1, 1024)
     c.prior = d('prior', 0.0, 'ISM prior P(o(c)) of a cell; 0 derives it from prior_density '
@@ -163,6 +184,7 @@ def _one_of(name, value, allowed):
 
 def _validate(c):
     _one_of('ism', c.ism, ISM_KINDS)
+    _one_of('fusion', c.fusion, FUSION_KINDS)
     _one_of('executor', c.executor_kind, EXECUTORS)
     _one_of('robot_pose_type', c.robot_pose_type, ('auto', *sorted(ROBOT_POSE_TYPES)))
     _one_of('kernels', c.kernels, KERNELS)
@@ -207,6 +229,11 @@ def _validate_storage(c):
     if c.grow and c.grow_max_cells < c.width * c.height:
         raise ParameterError(f"parameter 'grow_max_cells' is {c.grow_max_cells!r}; allowed: at "
                              f'least width x height ({c.width * c.height})')
+    if c.fusion == 'em' and (c.storage != 'dense' or c.grow or c.rolling_window):
+        raise ParameterError(f"parameter 'fusion' is 'em' with storage {c.storage!r}, grow "
+                             f'{c.grow!r}, rolling_window {c.rolling_window!r}; allowed: fusion '
+                             'em with storage: dense, grow: false, rolling_window: false (it '
+                             'keeps totals for every cell of a fixed map)')
     if c.rolling_window:
         if c.storage != 'dense' or c.grow:
             raise ParameterError("parameter 'rolling_window' is true with storage "
@@ -231,9 +258,13 @@ def _resolve_prior(c):
                              'prior_density) or [1e-6, 0.999]')
 
 
-def build_mapper(c):
+def build_mapper(c, offline=False):
     """
-    Return the grid spec and the OccupancyMapper of a configuration from declare_mapper.
+    Return the grid spec and the mapper of a configuration from declare_mapper.
+
+    The mapper is an OccupancyMapper, or with ``fusion: em`` an EmMapper: on the window of
+    ``em.window_readings`` readings, or ``offline`` on every reading (iterated to convergence
+    when settled).
 
     With ``kernels: numba`` (or ``auto`` where numba imports) the compiled kernels are enabled
     first (compiled, or loaded from numba's cache, and run on a reading of every kind), so that
@@ -250,6 +281,12 @@ def build_mapper(c):
             raise ParameterError(f"parameter 'kernels' is 'numba', but numba cannot be "
                                  f'imported ({exc}); allowed: numpy, or install numba') from None
     spec = GridSpec(c.resolution, c.width, c.height, c.origin[0], c.origin[1], c.frame_id)
+    if c.fusion == 'em':
+        return spec, EmMapper(spec, c.prior, c.em_prior_strength, c.em_false_alarm,
+                              c.em_miss_blocks, None if offline else c.em_window_readings,
+                              c.em_iterations, c.em_max_iterations, clamp_min=c.clamp_min,
+                              clamp_max=c.clamp_max, ring_width=c.ring_width or None,
+                              position_quantum=c.position_quantum, map_values=c.map_values)
     mapper = OccupancyMapper(spec, c.ism, c.sectors, c.prior, c.clamp_min, c.clamp_max,
                              c.ring_width or None, position_quantum=c.position_quantum,
                              storage=c.storage, tile_size=c.tile_size, grow=c.grow,

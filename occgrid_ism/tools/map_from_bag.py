@@ -215,7 +215,7 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
     """
     from types import SimpleNamespace
     names = names or TopicNames()
-    _, mapper = build_mapper(config)
+    _, mapper = build_mapper(config, offline=True)
     fusion = RangeFusion.from_config(mapper, config, log)
     window = WindowFollower(fusion, config, log) if config.rolling_window else None
     reader = _open_bag(path)
@@ -260,12 +260,26 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
             window.follow()                      # as the node does before its last publish
     finally:
         reader.close()
+    settled = _settle(mapper, config, progress)
     for sensor in config.sensors:
         if sensor.pose_kind == 'tf' and sensor.source:
             frames[sensor.name].add(sensor.source)
     return SimpleNamespace(spec=mapper.spec, mapper=mapper, fusion=fusion, messages=messages,
                            seconds=time.perf_counter() - start, frames=frames,
-                           path=_planar_path(robot_path))
+                           path=_planar_path(robot_path), settled=settled)
+
+
+def _settle(mapper, config, progress):
+    """Settle the mapper once the bag is read: EM iterates over every reading to convergence."""
+    if config.fusion != 'em':
+        return mapper.settle()
+    from tqdm import tqdm
+    with tqdm(total=config.em_max_iterations, unit='it', file=sys.stderr, disable=not progress,
+              dynamic_ncols=True, desc='EM') as bar:
+        def step(iteration, change):
+            bar.set_postfix_str(f'change {change:.2g}')
+            bar.update()
+        return mapper.settle(progress=step)
 
 
 def _path_topic(config, fusion, names):
@@ -326,6 +340,11 @@ def summary(result):
             drops = ', '.join(f'{r} {n}' for r, n in counts['dropped'].items())
             lines.append(f'  {name}: {counts["accepted"]} fused, {counts["misses_not_fused"]} '
                          'misses not fused' + (f', dropped {drops}' if drops else ''))
+    settled = getattr(result, 'settled', None)
+    if settled is not None:
+        state = 'converged' if settled.converged else 'stopped at em.max_iterations'
+        lines.append(f'EM: {settled.iterations} iterations over {settled.readings} readings in '
+                     f'{settled.seconds:.2f} s, last change {settled.change:.2g} ({state})')
     if counters.bad_pose_messages or counters.bad_transforms:
         lines.append(f'bad pose messages {counters.bad_pose_messages}, bad transforms '
                      f'{counters.bad_transforms}')

@@ -1,0 +1,374 @@
+"""
+Explaining-away fusion: EM over the paper's forward sensor model, beside log-odds fusion.
+
+Log-odds fusion adds each reading's ISM to every cell of its arc as if the readings were
+independent evidence for each cell; a cell on many arcs gains from each, even when a wall on the
+same arcs explains every one of those detections. Here every cell ``c`` has an occupancy rate
+``theta_c`` (in each reading it is occupied with that probability) and EM estimates them all
+together from the readings:
+
+- E-step: for every reading, ``P(o(c) | z)`` of each of its cells, the other cells at their
+  current rates, from the nearest-target SM (:func:`occgrid_ism.model.forward.forward_terms`):
+  a detection is shared among the cells that can have produced it in proportion to their rate
+  and chi-mass (eq 16) and its range likelihood (eq 7), or put down to a false alarm; the cells
+  before it are emptied unless a false alarm explains it.
+- M-step: ``theta_c = (a + sum_r P(o(c) | z_r)) / (a + b + n_c)``, ``n_c`` the readings that
+  hold ``c``, a Beta(a, b) prior of mean ``prior`` and weight ``a + b = prior_strength``.
+
+What the map says of a cell is the sum over its readings of ``log p(z | o(c)) / p(z | e(c))``,
+the other cells at their EM rates: the exact ISM's log-likelihood ratio (ISM-NOTES section 4)
+with the map's own beliefs as the prior instead of one prior for every cell. A cell whose
+detections another cell explains learns little from them, a cell a reading passed through is
+emptied, and a cell no reading tells anything about stays unknown, as in log-odds fusion.
+
+Readings are kept in a window (every reading, offline) and evaluated again at each iteration;
+a reading leaving the window is frozen: its posteriors, its count and its ratios join each
+cell's totals for good, and it is not evaluated again. Memory: the window's cells (about 60
+bytes each) and 20 bytes a map cell.
+"""
+
+from collections import deque
+import math
+import time
+
+import numpy as np
+
+from occgrid_ism.grid.cells import KNOWN_LOG_ODDS
+from occgrid_ism.mapping import DEFAULT_PRIOR, OccupancyMapper
+from occgrid_ism.model.forward import forward_terms, ReadingCells
+
+__all__ = ['EmMapper', 'FUSION_KINDS', 'EmProgress']
+
+#: How readings become the map: ``log_odds`` (each reading's ISM added to the grid) or ``em``.
+FUSION_KINDS = ('log_odds', 'em')
+
+#: A detection keeps the cells out to this many range-noise sigmas beyond it: farther cells are
+#: hidden by its target whatever they hold, so the reading says nothing of them.
+BEYOND_SIGMAS = 3.0
+
+
+class EmProgress:
+    """What one :meth:`EmMapper.settle` did: iterations, the last change, readings, seconds."""
+
+    __slots__ = ('iterations', 'change', 'readings', 'frozen', 'seconds', 'converged')
+
+    def __init__(self, iterations, change, readings, frozen, seconds, converged):
+        self.iterations = iterations
+        self.change = change
+        self.readings = readings
+        self.frozen = frozen
+        self.seconds = seconds
+        self.converged = converged
+
+    def __repr__(self):
+        return (f'EmProgress(iterations={self.iterations}, change={self.change:.3g}, '
+                f'readings={self.readings}, frozen={self.frozen}, '
+                f'seconds={self.seconds:.3f}, converged={self.converged})')
+
+
+class _Chunk:
+    """Readings of one model that entered the window together."""
+
+    __slots__ = ('model', 'batch')
+
+    def __init__(self, model, batch):
+        self.model = model
+        self.batch = batch
+
+
+class EmMapper:
+    """
+    Fuse nearest-target readings by EM over the forward SM into a log-odds grid.
+
+    Parameters
+    ----------
+    grid_spec : GridSpec
+        The map (dense storage: the EM keeps per-cell totals beside the grid).
+    prior : float
+        Mean of the Beta prior of every cell's rate, ``P(o(c))`` before looking.
+    prior_strength : float
+        Weight ``a + b`` of the Beta prior, in readings.
+    false_alarm : float
+        Probability in [0, 1) that a reading is a detection drawn uniformly over the range.
+    miss_blocks : float
+        Probability in [0, 1] that missed nearest targets end a reading as a miss (the paper's
+        SM: 1); see :func:`~occgrid_ism.model.forward.forward_terms`.
+    window_readings : int, optional
+        Most readings kept in the window; None keeps every reading (offline).
+    iterations : int
+        EM iterations of each :meth:`settle` with a bounded window.
+    max_iterations : int
+        Most iterations of :meth:`settle` with an unbounded window (to convergence).
+    tolerance : float
+        Convergence: the largest change of a rate between two iterations.
+    **mapper_options
+        Footprint and grid options of :class:`~occgrid_ism.mapping.OccupancyMapper`
+        (``clamp_min``, ``clamp_max``, ``ring_width``, ``position_quantum``,
+        ``max_cells_per_reading``, ``map_values``, ``cache_size``, ``disc_cache_size``).
+
+    Examples
+    --------
+    >>> from occgrid_ism.grid.cells import GridSpec
+    >>> from occgrid_ism.model.sensor_model import SensorModel
+    >>> mapper = EmMapper(GridSpec(0.05, 100, 100))
+    >>> model = SensorModel(0.26, 0.95, 0.02, 0.01, 4.0, 0.05, 0.05, 4.0)
+    >>> mapper.integrate(model, (0.1, 2.5, 0.0), 2.0) > 0
+    True
+    >>> mapper.settle().converged
+    True
+
+    """
+
+    fusion = 'em'
+
+    def __init__(self, grid_spec, prior=DEFAULT_PRIOR, prior_strength=2.0, false_alarm=0.01,
+                 miss_blocks=1.0, window_readings=None, iterations=2, max_iterations=50,
+                 tolerance=1e-3, **mapper_options):
+        for name in ('storage', 'grow', 'ism', 'sectors'):
+            if name in mapper_options:
+                raise ValueError(f'{name}={mapper_options[name]!r}: EM fusion keeps a dense '
+                                 'grid of its own and the exact forward model')
+        self._base = OccupancyMapper(grid_spec, ism='exact', prior=prior, **mapper_options)
+        if not (math.isfinite(prior_strength) and prior_strength > 0.0):
+            raise ValueError(f'prior_strength={prior_strength!r} must be a positive number '
+                             'of readings')
+        if not 0.0 <= false_alarm < 1.0:
+            raise ValueError(f'false_alarm={false_alarm!r} must lie in [0, 1)')
+        if not 0.0 <= miss_blocks <= 1.0:
+            raise ValueError(f'miss_blocks={miss_blocks!r} must lie in [0, 1]')
+        if window_readings is not None and (int(window_readings) != window_readings
+                                            or window_readings < 1):
+            raise ValueError(f'window_readings={window_readings!r} must be a positive integer '
+                             'or None')
+        for name, value in (('iterations', iterations), ('max_iterations', max_iterations)):
+            if int(value) != value or value < 1:
+                raise ValueError(f'{name}={value!r} must be a positive integer')
+        if not tolerance > 0.0:
+            raise ValueError(f'tolerance={tolerance!r} must be positive')
+        self.prior = float(prior)
+        self.prior_strength = float(prior_strength)
+        self.false_alarm = float(false_alarm)
+        self.miss_blocks = float(miss_blocks)
+        self.window_readings = None if window_readings is None else int(window_readings)
+        self.iterations = int(iterations)
+        self.max_iterations = int(max_iterations)
+        self.tolerance = float(tolerance)
+        self.grid = self._base.grid
+        self.ism = 'exact'
+        self.sectors = 1
+        self.storage = 'dense'
+        self.grow = False
+        self.ring_width = self._base.ring_width
+        self._allocate()
+
+    def _allocate(self):
+        size = self.spec.size
+        self._frozen_hits = np.zeros(size, np.float32)
+        self._frozen_count = np.zeros(size, np.float32)
+        self._frozen_ratio = np.zeros(size, np.float32)
+        self._window_hits = np.zeros(size, np.float32)
+        self._window_count = np.zeros(size, np.float32)
+        self._window_ratio = np.zeros(size, np.float32)
+        self._window = deque()                  # chunks, oldest first
+        self._window_size = 0
+        self._pending = {}                      # model key -> (model, [one-reading batches])
+        self._pending_size = 0
+        self.readings_frozen = 0
+
+    @property
+    def spec(self):
+        """Return the grid's geometry."""
+        return self.grid.spec
+
+    @property
+    def window_size(self):
+        """Count the readings in the window, those waiting for the next settle included."""
+        return self._window_size + self._pending_size
+
+    def footprint(self, model, pose):
+        """Return the footprint of a reading of ``model`` at ``pose`` (map indices)."""
+        return self._base.footprint(model, pose)
+
+    def prepare(self, model, pose):
+        """Compute the footprint of ``model`` at a fixed ``pose`` now."""
+        self._base.prepare(model, pose)
+
+    def prepare_discs(self, model):
+        """Build the footprint discs of a moving sensor of ``model`` now; return how many."""
+        return self._base.prepare_discs(model)
+
+    def integrate(self, model, pose, z):
+        """
+        Take one reading ``z`` of ``model`` at ``pose`` into the window (``+inf``: a miss).
+
+        The map changes at the next :meth:`settle`. Returns the number of cells the reading
+        holds (0 when its FOV misses the map). Raises as
+        :meth:`OccupancyMapper.integrate <occgrid_ism.mapping.OccupancyMapper.integrate>` does.
+        """
+        z = float(z)
+        if math.isnan(z) or z == -math.inf:
+            raise ValueError(f'z={z!r} is not a reading (NaN and -Inf carry no evidence)')
+        batch = reading_cells(self._base.footprint(model, pose, keep=False), model, z)
+        entry = self._pending.get(model.key())
+        if entry is None:
+            entry = self._pending[model.key()] = (model, [])
+        entry[1].append(batch)
+        self._pending_size += 1
+        return batch.entries
+
+    def settle(self, iterations=None, progress=None):
+        """
+        Bring the pending readings into the window, freeze those it no longer holds, iterate.
+
+        With an unbounded window, iterate until no rate changes by more than ``tolerance``
+        (at most ``max_iterations``); else ``iterations`` times. ``progress(iteration,
+        change)`` is called after each. Returns an :class:`EmProgress`; the grid then holds
+        the map.
+        """
+        start = time.perf_counter()
+        self._flush_pending()
+        frozen = self._freeze_old()
+        if iterations is None:
+            iterations = (self.max_iterations if self.window_readings is None
+                          else self.iterations)
+        change, done, converged = 0.0, 0, not self._window
+        for done in range(1, int(iterations) + 1 if self._window else 1):
+            change = self._iterate()
+            if progress is not None:
+                progress(done, change)
+            if change <= self.tolerance:
+                converged = True
+                break
+        self._publish(frozen)
+        return EmProgress(done, change, self._window_size, self.readings_frozen,
+                          time.perf_counter() - start, converged)
+
+    def _flush_pending(self):
+        for model, batches in self._pending.values():
+            chunk = _Chunk(model, ReadingCells.concatenate(batches))
+            self._window.append(chunk)
+            self._window_size += len(chunk.batch)
+            _add_counts(self._window_count, chunk.batch.cells, 1.0)
+        self._pending.clear()
+        self._pending_size = 0
+
+    def _terms(self, chunk):
+        batch = chunk.batch
+        return forward_terms(batch, self._rates(batch.cells), chunk.model, self.false_alarm,
+                             self.miss_blocks)
+
+    def _iterate(self):
+        """One E-step over the window and the M-step it implies; return the largest change."""
+        size = self.spec.size
+        hits = np.zeros(size)
+        ratio = np.zeros(size)
+        for chunk in self._window:
+            if chunk.batch.entries:
+                terms = self._terms(chunk)
+                hits += np.bincount(chunk.batch.cells, terms.posterior, size)
+                ratio += np.bincount(chunk.batch.cells, terms.log_ratio, size)
+        touched = np.flatnonzero(self._window_count > 0)
+        before = self._rates(touched)
+        self._window_hits[:] = hits
+        self._window_ratio[:] = ratio
+        return float(np.max(np.abs(self._rates(touched) - before))) if touched.size else 0.0
+
+    def _rates(self, cells):
+        """Current rates of ``cells`` (an index or a slice): every total with the Beta prior."""
+        a = self.prior * self.prior_strength
+        hits = self._frozen_hits[cells].astype(float) + self._window_hits[cells]
+        count = self._frozen_count[cells].astype(float) + self._window_count[cells]
+        return (a + hits) / (self.prior_strength + count)
+
+    def _freeze_old(self):
+        """Freeze the oldest chunks the window no longer holds; return their cells."""
+        frozen = []
+        while self._window and self.window_readings is not None:
+            chunk = self._window[0]
+            n = len(chunk.batch)
+            if self._window_size - n < self.window_readings:
+                break
+            self._window.popleft()
+            self._window_size -= n
+            self.readings_frozen += n
+            batch = chunk.batch
+            if not batch.entries:
+                continue
+            terms = self._terms(chunk)
+            size = self.spec.size
+            _add_counts(self._window_count, batch.cells, -1.0)
+            _add_counts(self._frozen_count, batch.cells, 1.0)
+            self._frozen_hits += np.bincount(batch.cells, terms.posterior, size).astype(
+                np.float32)
+            self._frozen_ratio += np.bincount(batch.cells, terms.log_ratio, size).astype(
+                np.float32)
+            frozen.append(batch.cells)
+        return frozen
+
+    def _publish(self, frozen):
+        """Write the ratios of the window's and the frozen cells into the grid."""
+        mask = self._window_count > 0
+        for cells in frozen:
+            mask[cells] = True
+        cells = np.flatnonzero(mask)
+        if cells.size == 0:
+            return
+        total = self._frozen_ratio[cells] + self._window_ratio[cells]
+        # A cell held only by readings that said nothing of it stays unknown (0).
+        total = np.where(np.abs(total) >= KNOWN_LOG_ODDS, total, 0.0)
+        grid = self.grid
+        target = np.clip(total, grid.log_odds_min, grid.log_odds_max).astype(np.float32)
+        grid.update(cells, target - grid.log_odds[cells], observe=True)
+
+    def probability(self):
+        """Occupancy probability of the map, shape (height, width)."""
+        return self.grid.probability()
+
+    def rates(self):
+        """The EM rate ``theta_c`` of every cell (the prior where no reading held it)."""
+        return self._rates(slice(None)).reshape(self.spec.height, self.spec.width)
+
+    def reset(self):
+        """Clear the map, the window and every total."""
+        self.grid.reset()
+        self._allocate()
+
+    def follow(self, x, y, recentre_distance=0.0):
+        """Refuse a rolling window: EM fusion keeps a fixed map."""
+        raise ValueError('EM fusion keeps a fixed map: a rolling window needs fusion log_odds')
+
+    def memory(self):
+        """Bytes of the per-cell totals and of the window's cells."""
+        totals = sum(a.nbytes for a in (self._frozen_hits, self._frozen_count,
+                                        self._frozen_ratio, self._window_hits,
+                                        self._window_count, self._window_ratio))
+        window = sum(c.batch.cells.nbytes + c.batch.mass.nbytes + c.batch.group_start.nbytes
+                     + c.batch.group_range.nbytes + c.batch.group_reading.nbytes
+                     + c.batch.entry_group.nbytes for c in self._window)
+        return {'totals': totals, 'window': window}
+
+
+def _add_counts(array, cells, value):
+    array += np.bincount(cells, minlength=array.size).astype(np.float32) * np.float32(value)
+
+
+def reading_cells(footprint, model, z):
+    """
+    The cells of one reading that the SM relates to ``z``, grouped by ring.
+
+    A detection keeps the rings out to ``BEYOND_SIGMAS`` range-noise sigmas beyond ``z``; a
+    miss keeps every ring.
+    """
+    rings = footprint.ring
+    if math.isfinite(z):
+        reach = z + BEYOND_SIGMAS * float(model.sigma(z)) + footprint.ring_range[0] * 2.0
+        n = int(np.searchsorted(footprint.ring_range[rings], reach, side='right'))
+    else:
+        n = rings.size
+    rings = rings[:n]
+    if n == 0:
+        return ReadingCells(np.empty(0, np.int64), np.empty(0), [0], np.empty(0), [0, 0], [z])
+    starts = np.flatnonzero(np.r_[True, rings[1:] != rings[:-1]])
+    mass = footprint.detection_mass(model)[:n]
+    return ReadingCells(footprint.cells[:n], mass, np.r_[starts, n],
+                        footprint.ring_range[rings[starts]], [0, starts.size], [z])
