@@ -67,13 +67,27 @@ class EmProgress:
 
 
 class _Chunk:
-    """Readings of one model that entered the window together."""
+    """
+    Readings of one model that entered the window together, and what they last said.
 
-    __slots__ = ('model', 'batch')
+    ``cells`` are the distinct cells of the batch and ``inverse`` places each entry among
+    them; ``posterior`` and ``ratio`` are the entries' contributions to the window's totals at
+    their last E-step (None before the first).
+    """
+
+    __slots__ = ('model', 'batch', 'cells', 'inverse', 'count', 'posterior', 'ratio')
 
     def __init__(self, model, batch):
         self.model = model
         self.batch = batch
+        self.cells, self.inverse = np.unique(batch.cells, return_inverse=True)
+        self.count = np.bincount(self.inverse, minlength=self.cells.size).astype(float)
+        self.posterior = None
+        self.ratio = None
+
+    def sums(self, values):
+        """Sum per-entry ``values`` over each of the chunk's distinct cells."""
+        return np.bincount(self.inverse, values, self.cells.size)
 
 
 class EmMapper:
@@ -163,14 +177,16 @@ class EmMapper:
 
     def _allocate(self):
         size = self.spec.size
+        # Frozen totals only grow; the window's are added to and taken from (float64).
         self._frozen_hits = np.zeros(size, np.float32)
         self._frozen_count = np.zeros(size, np.float32)
         self._frozen_ratio = np.zeros(size, np.float32)
-        self._window_hits = np.zeros(size, np.float32)
-        self._window_count = np.zeros(size, np.float32)
-        self._window_ratio = np.zeros(size, np.float32)
+        self._window_hits = np.zeros(size)
+        self._window_count = np.zeros(size)
+        self._window_ratio = np.zeros(size)
         self._window = deque()                  # chunks, oldest first
         self._window_size = 0
+        self._cursor = 0                        # the next chunk to evaluate again
         self._pending = {}                      # model key -> (model, [one-reading batches])
         self._pending_size = 0
         self.readings_frozen = 0
@@ -208,7 +224,13 @@ class EmMapper:
         z = float(z)
         if math.isnan(z) or z == -math.inf:
             raise ValueError(f'z={z!r} is not a reading (NaN and -Inf carry no evidence)')
-        batch = reading_cells(self._base.footprint(model, pose, keep=False), model, z)
+        rings = None
+        if math.isfinite(z):
+            # The rings out to the farthest cell reading_cells keeps, and one to spare.
+            width = self.ring_width or self.spec.resolution
+            rings = int((z + BEYOND_SIGMAS * float(model.sigma(z))) / width) + 3
+        fp = self._base.footprint(model, pose, keep=False, rings=rings)
+        batch = reading_cells(fp, model, z)
         entry = self._pending.get(model.key())
         if entry is None:
             entry = self._pending[model.key()] = (model, [])
@@ -218,66 +240,91 @@ class EmMapper:
 
     def settle(self, iterations=None, progress=None):
         """
-        Bring the pending readings into the window, freeze those it no longer holds, iterate.
+        Take the pending readings into the window, iterate, freeze what the window lost.
 
-        With an unbounded window, iterate until no rate changes by more than ``tolerance``
-        (at most ``max_iterations``); else ``iterations`` times. ``progress(iteration,
-        change)`` is called after each. Returns an :class:`EmProgress`; the grid then holds
-        the map.
+        Each new reading gets its first E-step. With an unbounded window, passes over every
+        reading follow until no rate changes by more than ``tolerance`` (at most
+        ``max_iterations`` passes, the first one the new readings' own); with a bounded one,
+        ``iterations`` times as many readings as came in are evaluated again, in turn through
+        the window (incremental EM: the rates follow every E-step at once).
+        ``progress(pass, change)`` is called after each pass. Readings beyond the window then
+        leave it, their last E-step frozen into the totals. Returns an :class:`EmProgress`;
+        the grid then holds the map.
         """
         start = time.perf_counter()
-        self._flush_pending()
-        frozen = self._freeze_old()
+        fresh = self._flush_pending()
         if iterations is None:
             iterations = (self.max_iterations if self.window_readings is None
                           else self.iterations)
-        change, done, converged = 0.0, 0, not self._window
-        for done in range(1, int(iterations) + 1 if self._window else 1):
-            change = self._iterate()
+        change, done = 0.0, 0
+        if self.window_readings is None:
+            converged = not self._window
+            while self._window and done < int(iterations):
+                change = max(self._evaluate(c) for c in self._window)
+                done += 1
+                if progress is not None:
+                    progress(done, change)
+                if change <= self.tolerance:
+                    converged = True
+                    break
+        else:
+            change = max([self._evaluate(c) for c in fresh], default=0.0)
+            budget = int(iterations) * sum(len(c.batch) for c in fresh)
+            done = 1 if fresh else 0
+            while budget > 0:
+                self._cursor %= len(self._window)
+                chunk = self._window[self._cursor]
+                self._cursor += 1
+                change = max(change, self._evaluate(chunk))
+                budget -= max(len(chunk.batch), 1)
+            converged = change <= self.tolerance
             if progress is not None:
                 progress(done, change)
-            if change <= self.tolerance:
-                converged = True
-                break
+        frozen = self._freeze_old()
         self._publish(frozen)
         return EmProgress(done, change, self._window_size, self.readings_frozen,
                           time.perf_counter() - start, converged)
 
     def _flush_pending(self):
+        fresh = []
         for model, batches in self._pending.values():
             chunk = _Chunk(model, ReadingCells.concatenate(batches))
             self._window.append(chunk)
             self._window_size += len(chunk.batch)
-            _add_counts(self._window_count, chunk.batch.cells, 1.0)
+            self._window_count[chunk.cells] += chunk.count
+            fresh.append(chunk)
         self._pending.clear()
         self._pending_size = 0
+        return fresh
 
-    def _terms(self, chunk):
+    def _evaluate(self, chunk):
+        """
+        E-step of one chunk: its contributions to the window's totals replaced by new ones.
+
+        Returns the largest change of the rate of one of its cells.
+        """
         batch = chunk.batch
-        return forward_terms(batch, self._rates(batch.cells), chunk.model, self.false_alarm,
-                             self.miss_blocks)
-
-    def _iterate(self):
-        """One E-step over the window and the M-step it implies; return the largest change."""
-        size = self.spec.size
-        hits = np.zeros(size)
-        ratio = np.zeros(size)
-        for chunk in self._window:
-            if chunk.batch.entries:
-                terms = self._terms(chunk)
-                hits += np.bincount(chunk.batch.cells, terms.posterior, size)
-                ratio += np.bincount(chunk.batch.cells, terms.log_ratio, size)
-        touched = np.flatnonzero(self._window_count > 0)
-        before = self._rates(touched)
-        self._window_hits[:] = hits
-        self._window_ratio[:] = ratio
-        return float(np.max(np.abs(self._rates(touched) - before))) if touched.size else 0.0
+        if not batch.entries:
+            chunk.posterior = chunk.ratio = np.empty(0)
+            return 0.0
+        cells = chunk.cells
+        before = self._rates(cells)
+        terms = forward_terms(batch, self._rates(batch.cells), chunk.model, self.false_alarm,
+                              self.miss_blocks)
+        if chunk.posterior is None:
+            self._window_hits[cells] += chunk.sums(terms.posterior)
+            self._window_ratio[cells] += chunk.sums(terms.log_ratio)
+        else:
+            self._window_hits[cells] += chunk.sums(terms.posterior - chunk.posterior)
+            self._window_ratio[cells] += chunk.sums(terms.log_ratio - chunk.ratio)
+        chunk.posterior, chunk.ratio = terms.posterior, terms.log_ratio
+        return float(np.max(np.abs(self._rates(cells) - before)))
 
     def _rates(self, cells):
         """Current rates of ``cells`` (an index or a slice): every total with the Beta prior."""
         a = self.prior * self.prior_strength
-        hits = self._frozen_hits[cells].astype(float) + self._window_hits[cells]
-        count = self._frozen_count[cells].astype(float) + self._window_count[cells]
+        hits = self._frozen_hits[cells] + self._window_hits[cells]
+        count = self._frozen_count[cells] + self._window_count[cells]
         return (a + hits) / (self.prior_strength + count)
 
     def _freeze_old(self):
@@ -289,25 +336,25 @@ class EmMapper:
             if self._window_size - n < self.window_readings:
                 break
             self._window.popleft()
+            self._cursor = max(self._cursor - 1, 0)
             self._window_size -= n
             self.readings_frozen += n
-            batch = chunk.batch
-            if not batch.entries:
-                continue
-            terms = self._terms(chunk)
-            size = self.spec.size
-            _add_counts(self._window_count, batch.cells, -1.0)
-            _add_counts(self._frozen_count, batch.cells, 1.0)
-            self._frozen_hits += np.bincount(batch.cells, terms.posterior, size).astype(
-                np.float32)
-            self._frozen_ratio += np.bincount(batch.cells, terms.log_ratio, size).astype(
-                np.float32)
-            frozen.append(batch.cells)
+            if chunk.posterior is None:
+                self._evaluate(chunk)
+            cells = chunk.cells
+            hits, ratio = chunk.sums(chunk.posterior), chunk.sums(chunk.ratio)
+            self._window_count[cells] -= chunk.count
+            self._window_hits[cells] -= hits
+            self._window_ratio[cells] -= ratio
+            self._frozen_count[cells] += chunk.count
+            self._frozen_hits[cells] += hits
+            self._frozen_ratio[cells] += ratio
+            frozen.append(cells)
         return frozen
 
     def _publish(self, frozen):
         """Write the ratios of the window's and the frozen cells into the grid."""
-        mask = self._window_count > 0
+        mask = self._window_count > 0.5
         for cells in frozen:
             mask[cells] = True
         cells = np.flatnonzero(mask)
@@ -344,31 +391,34 @@ class EmMapper:
                                         self._window_count, self._window_ratio))
         window = sum(c.batch.cells.nbytes + c.batch.mass.nbytes + c.batch.group_start.nbytes
                      + c.batch.group_range.nbytes + c.batch.group_reading.nbytes
-                     + c.batch.entry_group.nbytes for c in self._window)
+                     + c.batch.entry_group.nbytes + c.cells.nbytes + c.inverse.nbytes
+                     + c.count.nbytes + (c.posterior.nbytes + c.ratio.nbytes
+                                         if c.posterior is not None else 0)
+                     for c in self._window)
         return {'totals': totals, 'window': window}
-
-
-def _add_counts(array, cells, value):
-    array += np.bincount(cells, minlength=array.size).astype(np.float32) * np.float32(value)
 
 
 def reading_cells(footprint, model, z):
     """
     The cells of one reading that the SM relates to ``z``, grouped by ring.
 
-    A detection keeps the rings out to ``BEYOND_SIGMAS`` range-noise sigmas beyond ``z``; a
-    miss keeps every ring.
+    A detection keeps the rings out to ``BEYOND_SIGMAS`` range-noise sigmas (and two rings)
+    beyond ``z``; a miss keeps every ring.
     """
     rings = footprint.ring
+    ring_range = footprint.ring_range
     if math.isfinite(z):
-        reach = z + BEYOND_SIGMAS * float(model.sigma(z)) + footprint.ring_range[0] * 2.0
-        n = int(np.searchsorted(footprint.ring_range[rings], reach, side='right'))
+        reach = z + BEYOND_SIGMAS * float(model.sigma(z)) + 2.0 * ring_range[0]
+        last = int(np.searchsorted(ring_range, reach, side='right'))
+        n = int(np.searchsorted(rings, last, side='left'))
     else:
         n = rings.size
-    rings = rings[:n]
     if n == 0:
-        return ReadingCells(np.empty(0, np.int64), np.empty(0), [0], np.empty(0), [0, 0], [z])
+        empty = np.empty(0, np.int64)
+        return ReadingCells.one(empty, np.empty(0), empty, np.empty(0), z)
+    rings = rings[:n]
     starts = np.flatnonzero(np.r_[True, rings[1:] != rings[:-1]])
-    mass = footprint.detection_mass(model)[:n]
-    return ReadingCells(footprint.cells[:n], mass, np.r_[starts, n],
-                        footprint.ring_range[rings[starts]], [0, starts.size], [z])
+    # Eq 16 masses of the kept cells only (the footprint's own are of every cell).
+    mass = np.maximum(model.chi_cdf(footprint.cs_hi[:n]) - model.chi_cdf(footprint.cs_lo[:n]),
+                      0.0)
+    return ReadingCells.one(footprint.cells[:n], mass, starts, ring_range[rings[starts]], z)

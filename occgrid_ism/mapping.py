@@ -210,18 +210,20 @@ class OccupancyMapper:
         """Return the grid's current geometry (it changes when the grid grows or shifts)."""
         return self.grid.spec
 
-    def footprint(self, model, pose, keep=True):
+    def footprint(self, model, pose, keep=True, rings=None):
         """
         Return, as a Footprint, the map cells a reading of ``model`` at ``pose`` updates.
 
         ``keep=False`` places it without an ISM plan and keeps nothing (for a fusion that
-        needs the geometry alone, pose after pose).
+        needs the geometry alone, pose after pose); ``rings`` then may keep only the cells of
+        the first ``rings`` range rings (a footprint from a disc; an exact one keeps all).
         """
         if keep:
             return self._view(model, pose, keep=True).footprint()
         if self.grid.layout != self._layout:
             self._view(model, pose)              # clears the views of the old layout
-        return self._place(model, tuple(float(v) for v in pose), with_plan=False).footprint()
+        return self._place(model, tuple(float(v) for v in pose), with_plan=False,
+                           rings=rings).footprint()
 
     def _view(self, model, pose, keep=False):
         """
@@ -262,7 +264,7 @@ class OccupancyMapper:
         sectors = None if self.ism == 'exact' else self.sectors
         return prepare_ism(model, footprint, self.prior, sectors) if len(footprint) else None
 
-    def _place(self, model, pose, with_plan=True):
+    def _place(self, model, pose, with_plan=True, rings=None):
         if not all(math.isfinite(v) for v in pose):
             raise ValueError(f'pose={pose!r} must be finite')
         self._check_reach(model, pose)
@@ -288,14 +290,14 @@ class OccupancyMapper:
             relative = disc.flat_cells(idx, stride, base)     # the base added in the gather
             fp = None
         else:
-            fp = disc.footprint(yaw, half, stride, offsets=False)[0]
+            fp = disc.footprint(yaw, half, stride, offsets=False, rings=rings)[0]
             idx, relative = None, fp.cells + base if inside else fp.cells
         if inside:
             cells, on_grid = relative, None
         else:
             # Part of the FOV may be off the map: update only the cells on it.
             if idx is None:
-                idx = disc.footprint_indices(yaw, half)
+                idx = disc.footprint_indices(yaw, half, rings)
             cells, on_grid = self._on_map(disc.dx[idx] + ix, disc.dy[idx] + iy)
         if cells.size == 0 or not with_plan:
             plan = None

@@ -58,9 +58,9 @@ def test_em_marks_the_post_and_not_the_arcs_the_log_odds_ism_smears():
 
 def test_a_window_holding_every_reading_gives_the_offline_map():
     readings = _readings(1, poses=6, repeats=2)
-    offline = EmMapper(SPEC, prior=PRIOR, max_iterations=30, tolerance=1e-9)
-    online = EmMapper(SPEC, prior=PRIOR, window_readings=len(readings), iterations=30,
-                      tolerance=1e-9)
+    # Offline: 30 passes; online: the readings' first E-step and 29 more.
+    offline = EmMapper(SPEC, prior=PRIOR, max_iterations=30, tolerance=1e-12)
+    online = EmMapper(SPEC, prior=PRIOR, window_readings=len(readings), iterations=29)
     _fuse(offline, readings)
     _fuse(online, readings)
     np.testing.assert_array_equal(offline.grid.log_odds, online.grid.log_odds)
@@ -85,7 +85,7 @@ def test_readings_leaving_the_window_are_frozen_into_the_map():
     iy = int((first_pose[1] - SPEC.origin_y) / SPEC.resolution)
     assert known[iy, ix] and p[iy, ix] < 0.196
     memory = mapper.memory()
-    assert memory['window'] > 0 and memory['totals'] == 6 * 4 * SPEC.size
+    assert memory['window'] > 0 and memory['totals'] == 36 * SPEC.size
 
 
 def test_bad_readings_are_refused_and_change_nothing():
@@ -124,3 +124,16 @@ def test_a_reset_clears_the_window_the_totals_and_the_map():
     assert mapper.window_size == 0 and mapper.readings_frozen == 0
     assert not mapper.grid.known().any()
     assert np.all(mapper.rates() == pytest.approx(PRIOR))
+
+
+@pytest.mark.parametrize('pose', [(0.1, 0.2, 0.3), (-2.9, 0.0, math.pi), (2.95, 2.9, 0.8)])
+def test_a_footprint_of_its_first_rings_is_the_prefix_of_the_whole(pose):
+    mapper = OccupancyMapper(SPEC, ism='exact')
+    whole = mapper.footprint(MODEL, pose, keep=False)
+    for rings in (0, 7, 40, 200):
+        part = mapper.footprint(MODEL, pose, keep=False, rings=rings)
+        kept = whole.ring < rings
+        np.testing.assert_array_equal(part.cells, whole.cells[kept])
+        np.testing.assert_array_equal(part.ring, whole.ring[kept])
+        np.testing.assert_array_equal(part.cs_lo, whole.cs_lo[kept])
+        np.testing.assert_array_equal(part.cs_hi, whole.cs_hi[kept])

@@ -16,6 +16,15 @@ from occgrid_ism.ism.footprint import extreme_corners, Footprint
 __all__ = ['FootprintDisc']
 
 
+def _first_rings(size, rings):
+    """Ring sizes with every ring from ``rings`` on emptied (``size`` itself for None)."""
+    if rings is None or rings >= size.size:
+        return size
+    size = size.copy()
+    size[max(int(rings), 0):] = 0
+    return size
+
+
 class _DiscFootprint(Footprint):
     """
     The footprint of a :class:`FootprintDisc` at one yaw: its cells now, the rest when asked.
@@ -337,10 +346,10 @@ class FootprintDisc:
         ext -= np.pi
         return ext
 
-    def footprint_indices(self, yaw, half):
-        """Places of the cells of the footprint at ``yaw``, in footprint order."""
+    def footprint_indices(self, yaw, half, rings=None):
+        """Places of the cells of the footprint at ``yaw`` (its first ``rings``), in order."""
         p = self._arcs(yaw, half, 1)[0]
-        return self._run(p[0], p[1] - p[0], True)[0]
+        return self._run(p[0], _first_rings(p[1] - p[0], rings), True)[0]
 
     def flat_cells(self, idx, width, base=0):
         """Flat offsets ``dy * width + dx`` plus ``base`` (int64) of the cells at ``idx``."""
@@ -419,9 +428,11 @@ class FootprintDisc:
             1.0 if model is None else 1.0 / model.sigma_star, self._least_extent)
         return idx, count.T, mass.T, start
 
-    def footprint(self, yaw, half, width, offsets=True):
+    def footprint(self, yaw, half, width, offsets=True, rings=None):
         """
         Return the footprint of a sensor at ``yaw`` with a FOV of ``2 half``.
+
+        ``rings`` keeps only the cells of the first ``rings`` rings (None: every ring).
 
         Returns
         -------
@@ -438,9 +449,14 @@ class FootprintDisc:
             axis = (math.pi if axis == -math.pi else axis) + half
             # A place below its arc's start is past the ring's end (theta wrapped).
             past = idx < np.repeat(start, size) if axis + half > math.pi else None
+            if rings is not None and rings < size.size:
+                kept = int(size[:rings].sum())
+                size = _first_rings(size, rings)
+                idx = idx[:kept]
+                past = None if past is None else past[:kept]
         else:
             p, wraps, axis = self._arcs(yaw, half, 1)
-            size = p[1] - p[0]
+            size = _first_rings(p[1] - p[0], rings)
             idx, past = self._run(p[0], size, wraps)
         if idx.size == 0:
             empty = np.empty(0, np.int64)

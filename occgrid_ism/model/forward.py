@@ -74,9 +74,41 @@ class ReadingCells:
             raise ValueError('reading_start must hold one offset per reading and the group count')
         if self.mass.shape != self.cells.shape:
             raise ValueError('mass must give one chi-mass per cell')
-        counts = np.diff(self.reading_start)
-        self.group_reading = np.repeat(np.arange(self.z.size), counts)
-        self.entry_group = np.repeat(np.arange(n_groups), np.diff(self.group_start))
+        self._index = None
+
+    @classmethod
+    def one(cls, cells, mass, ring_starts, ring_range, z):
+        """
+        The batch of one reading whose cells are already grouped (no checks: the caller's).
+
+        ``ring_starts`` are the offsets of its groups in ``cells``, without the total.
+        """
+        batch = cls.__new__(cls)
+        batch.cells = cells
+        batch.mass = mass
+        batch.group_start = np.append(ring_starts, cells.size)
+        batch.group_range = ring_range
+        batch.reading_start = np.array([0, ring_range.size])
+        batch.z = np.array([z], dtype=float)
+        batch._index = None
+        return batch
+
+    @property
+    def group_reading(self):
+        """The reading of each group."""
+        return self._indices()[0]
+
+    @property
+    def entry_group(self):
+        """The group of each entry."""
+        return self._indices()[1]
+
+    def _indices(self):
+        if self._index is None:
+            self._index = (np.repeat(np.arange(self.z.size), np.diff(self.reading_start)),
+                           np.repeat(np.arange(self.group_range.size),
+                                     np.diff(self.group_start)))
+        return self._index
 
     def __len__(self):
         return int(self.z.size)
