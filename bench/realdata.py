@@ -228,12 +228,13 @@ def run_ism(case, model, readings, method, prior):
 
 
 def run_em(case, model, readings, prior, args, strength, miss_blocks, window=None):
+    per_scan = max(1, round(len(readings) / max(len(case.scans), 1)))
     """
     Fuse the readings by EM; return ``(probability, known, readings/s, dropped, note)``.
 
     Offline (``window`` None): every reading, iterated to convergence. Online: a window of
-    ``window`` readings, settled every ``args.em_settle_every`` readings as the node does on
-    its timer.
+    ``window`` readings, settled after every scan's readings, as the node settles before each
+    map it publishes.
     """
     mapper = EmMapper(case.spec, prior=prior, prior_strength=strength,
                       false_alarm=args.em_false_alarm, miss_blocks=miss_blocks,
@@ -249,7 +250,7 @@ def run_em(case, model, readings, prior, args, strength, miss_blocks, window=Non
         except ValueError as exc:
             reason = getattr(exc, 'reason', type(exc).__name__)
             dropped[reason] = dropped.get(reason, 0) + 1
-        if window is not None and (i + 1) % args.em_settle_every == 0:
+        if window is not None and (i + 1) % per_scan == 0:
             settles.append(mapper.settle())
     last = mapper.settle()
     settles.append(last)
@@ -407,17 +408,15 @@ def parse_args(argv):
                         'scene raster')
     parser.add_argument('--diagnose', action='store_true',
                         help='print where the false occupied and unsafe free cells lie')
-    parser.add_argument('--em-strengths', type=float, nargs='+', default=[2.0],
+    parser.add_argument('--em-strengths', type=float, nargs='+', default=[1.5],
                         help='EM: Beta prior weights a + b, readings')
     parser.add_argument('--em-false-alarm', type=float, default=0.01)
-    parser.add_argument('--em-miss-blocks', type=float, nargs='+', default=[1.0],
+    parser.add_argument('--em-miss-blocks', type=float, nargs='+', default=[0.6],
                         help='EM: probability that missed nearest targets end a reading')
-    parser.add_argument('--em-iterations', type=int, default=2,
-                        help='EM online: iterations per settle')
+    parser.add_argument('--em-iterations', type=int, default=4,
+                        help='EM online: readings evaluated again per new reading')
     parser.add_argument('--em-max-iterations', type=int, default=50)
     parser.add_argument('--em-window', type=int, default=2000, help='EM online: readings')
-    parser.add_argument('--em-settle-every', type=int, default=300,
-                        help='EM online: readings between two settles')
     args = parser.parse_args(argv)
     for method in args.methods:
         if method not in ('exact', 'nav2', 'em', 'em-online') and not (method[:1] == 'B' and method[1:].isdigit()):

@@ -106,11 +106,13 @@ class EmMapper:
         Probability in [0, 1) that a reading is a detection drawn uniformly over the range.
     miss_blocks : float
         Probability in [0, 1] that missed nearest targets end a reading as a miss (the paper's
-        SM: 1); see :func:`~occgrid_ism.model.forward.forward_terms`.
+        SM: 1); see :func:`~occgrid_ism.model.forward.forward_terms`. The defaults (this 0.6,
+        ``prior_strength`` 1.5) are measured on real logs (EVALUATION.md).
     window_readings : int, optional
         Most readings kept in the window; None keeps every reading (offline).
     iterations : int
-        EM iterations of each :meth:`settle` with a bounded window.
+        With a bounded window, each :meth:`settle` evaluates again this many readings per
+        reading that came in.
     max_iterations : int
         Most iterations of :meth:`settle` with an unbounded window (to convergence).
     tolerance : float
@@ -135,8 +137,8 @@ class EmMapper:
 
     fusion = 'em'
 
-    def __init__(self, grid_spec, prior=DEFAULT_PRIOR, prior_strength=2.0, false_alarm=0.01,
-                 miss_blocks=1.0, window_readings=None, iterations=2, max_iterations=50,
+    def __init__(self, grid_spec, prior=DEFAULT_PRIOR, prior_strength=1.5, false_alarm=0.01,
+                 miss_blocks=0.6, window_readings=None, iterations=4, max_iterations=50,
                  tolerance=1e-3, **mapper_options):
         for name in ('storage', 'grow', 'ism', 'sectors'):
             if name in mapper_options:

@@ -154,6 +154,8 @@ class OccupancyMapper:
 
     """
 
+    fusion = 'log_odds'
+
     def __init__(self, grid_spec, ism='sectoral', sectors=3, prior=DEFAULT_PRIOR,
                  clamp_min=0.12, clamp_max=0.97, ring_width=None, cache_size=256,
                  position_quantum=0.5, disc_cache_size=None,

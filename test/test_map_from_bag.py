@@ -172,6 +172,31 @@ def _bag_and_params(scene, tmp_path, storage):
     return bag, params
 
 
+def test_an_em_bag_map_is_the_core_em_of_every_reading_iterated_to_convergence(tmp_path,
+                                                                                 capsys):
+    from occgrid_ism.em_fusion import EmMapper
+    bag = _tf_bag(tmp_path / 'bag', 'sqlite3')
+    params = _params_file(tmp_path / 'params.yaml', {'topic': 'range'}, fusion='em',
+                          em={'window_readings': 3, 'max_iterations': 40})
+    config = map_from_bag.read_config(map_from_bag.load_parameters([params]))
+    result = map_from_bag.map_bag(bag, config, progress=False)
+    # The whole bag, not the node's window of 3 readings.
+    expected = EmMapper(SPEC, prior=PRIOR, max_iterations=40)
+    model = preset('generic').model(FOV, R_MIN, R_MAX)
+    for k, (pose, z) in enumerate(zip(ROBOT, Z)):
+        if k != OUT_OF_RANGE:
+            expected.integrate(model, _compose(pose, MOUNT), z)
+    settled = expected.settle()
+    assert result.settled.readings == len(ROBOT) - 1 == settled.readings
+    assert result.settled.iterations == settled.iterations
+    assert_maps_match(result.mapper.grid.log_odds, expected.grid.log_odds)
+    out = tmp_path / 'offline'
+    assert map_from_bag.main([bag, '--params-file', params, '--out', str(out),
+                              '--no-progress']) == 0
+    printed = capsys.readouterr().out
+    assert f'EM: {settled.iterations} iterations over {settled.readings} readings' in printed
+
+
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
 @pytest.mark.parametrize('scene', ['pose_topic', 'tf'])
 def test_offline_map_equals_the_core_fed_the_same_readings(tmp_path, capsys, scene, storage):

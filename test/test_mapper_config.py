@@ -60,3 +60,28 @@ def test_kernels_are_numpy_by_default_and_a_bad_choice_is_named():
     assert _config({'sensors': {'names': ['a']}}).kernels == 'numpy'
     with pytest.raises(ParameterError, match="'kernels'"):
         _config({'kernels': 'cuda', 'sensors': {'names': ['a']}})
+
+
+def test_fusion_is_log_odds_by_default_and_em_builds_an_em_mapper():
+    config = _config({'sensors': {'names': ['a']}})
+    assert config.fusion == 'log_odds'
+    assert build_mapper(config)[1].settle() is None
+    config = _config({'fusion': 'em', 'em': {'window_readings': 50, 'miss_blocks': 0.3},
+                      'width': 40, 'height': 30, 'sensors': {'names': ['a']}})
+    live, offline = build_mapper(config)[1], build_mapper(config, offline=True)[1]
+    assert (live.fusion, live.window_readings, live.miss_blocks) == ('em', 50, 0.3)
+    assert offline.window_readings is None
+    assert live.grid.spec.width == 40 and live.prior == config.prior
+
+
+@pytest.mark.parametrize('values, needle', [
+    ({'fusion': 'bayes'}, r"'fusion' is 'bayes'; allowed: \('log_odds', 'em'\)"),
+    ({'fusion': 'em', 'storage': 'tiled'}, "'fusion' is 'em' with storage 'tiled'"),
+    ({'fusion': 'em', 'rolling_window': True}, 'rolling_window True'),
+    ({'fusion': 'em', 'em': {'miss_blocks': 1.5}}, 'em.miss_blocks'),
+    ({'fusion': 'em', 'em': {'window_readings': 0}}, 'em.window_readings'),
+])
+def test_a_bad_fusion_setting_is_named_with_what_is_allowed(values, needle):
+    values.setdefault('sensors', {'names': ['a']})
+    with pytest.raises(ParameterError, match=needle):
+        _config(values)

@@ -121,8 +121,8 @@ class IsmMapper(Node):
         self.publish_map()
         self.get_logger().info(
             f'{len(self.sensors)} sensor(s), {self.spec.width}x{self.spec.height} cells at '
-            f'{self.spec.resolution} m ({self._layout_text()}), ism={self.mapper.ism} '
-            f'sectors={self.mapper.sectors} prior={self.mapper.prior:.6g}, '
+            f'{self.spec.resolution} m ({self._layout_text()}), {self._fusion_text()} '
+            f'prior={self.mapper.prior:.6g}, '
             f'kernels={self.config.kernels_used} ({self.config.kernels_seconds:.2f} s), '
             f'fuse_misses={self.config.fuse_misses}, poses: '
             f'{", ".join(sorted({s.pose_kind for s in self.sensors}))}')
@@ -131,6 +131,14 @@ class IsmMapper(Node):
     def spec(self):
         """Return the map's current geometry (a growing map or rolling window changes it)."""
         return self.mapper.spec
+
+    def _fusion_text(self):
+        mapper = self.mapper
+        if mapper.fusion == 'em':
+            return (f'fusion=em (window {mapper.window_readings} readings, iterations '
+                    f'{mapper.iterations}, prior_strength {mapper.prior_strength:g}, '
+                    f'miss_blocks {mapper.miss_blocks:g}, false_alarm {mapper.false_alarm:g})')
+        return f'ism={mapper.ism} sectors={mapper.sectors}'
 
     def _layout_text(self):
         if self.window is not None:

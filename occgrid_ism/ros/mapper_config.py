@@ -100,19 +100,19 @@ def declare_mapper(declare):
                  'log_odds (the ISM of each reading added to the grid) or em (EM over the forward '
                  'sensor model on a window of recent readings, explaining away; needs storage: '
                  'dense, no grow or rolling window)')
-    c.em_window_readings = d('em.window_readings', 3000,
+    c.em_window_readings = d('em.window_readings', 2000,
                              'fusion em: readings the EM iterates over; older ones are frozen '
                              'into the map', 1, 1_000_000)
-    c.em_iterations = d('em.iterations', 2, 'fusion em: EM iterations at each map publication',
-                        1, 100)
+    c.em_iterations = d('em.iterations', 4, 'fusion em: readings of the window evaluated again '
+                        'at each map publication, per reading that came in', 1, 100)
     c.em_max_iterations = d('em.max_iterations', 50,
                             'fusion em: most EM iterations of map_from_bag over a whole bag',
                             1, 10_000)
-    c.em_prior_strength = d('em.prior_strength', 1.0,
+    c.em_prior_strength = d('em.prior_strength', 1.5,
                             'fusion em: weight of the prior of each cell, readings', 0.01, 1e4)
     c.em_false_alarm = d('em.false_alarm', 0.01,
                          'fusion em: probability that a reading is a false alarm', 0.0, 0.99)
-    c.em_miss_blocks = d('em.miss_blocks', 0.5,
+    c.em_miss_blocks = d('em.miss_blocks', 0.6,
                          'fusion em: probability that missed nearest targets end a reading as '
                          "a miss (1: the paper's SM; below, the sensor may see past them)",
                          0.0, 1.0)
