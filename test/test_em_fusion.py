@@ -69,7 +69,7 @@ def test_a_window_holding_every_reading_gives_the_offline_map():
 
 def test_readings_leaving_the_window_are_frozen_into_the_map():
     readings = _readings(2, poses=8, repeats=2)
-    mapper = EmMapper(SPEC, prior=PRIOR, window_readings=4, iterations=3)
+    mapper = EmMapper(SPEC, prior=PRIOR, window_readings=4, iterations=3, miss_blocks=1.0)
     for i, (pose, z) in enumerate(readings):
         mapper.integrate(MODEL, pose, z)
         if i % 2:
