@@ -35,7 +35,7 @@ PUBLISH_PERIOD = 0.5          # seconds of the robot's time between two settles 
 
 
 def robot_readings(laps):
-    """The demo's readings ``[(stamp, model, pose, z)]`` (misses left out), path, scene."""
+    """Return the demo's readings ``[(stamp, model, pose, z)]`` (no misses), path, scene."""
     with open(os.path.join(ROOT, 'config', 'robot_simulator.yaml')) as f:
         p = next(iter(yaml.safe_load(f).values()))['ros__parameters']
     scene = load_scene(os.path.join(ROOT, 'config', 'scenes', 'apartment.yaml'))
@@ -82,7 +82,7 @@ def fuse(mapper, readings, window):
 
 
 def score(mapper, truth, seen, path):
-    """The nav2 reading of the map: navigation metrics and path blocked."""
+    """Return the nav2 reading of the map: navigation metrics and path blocked."""
     shape = truth.shape
     p = mapper.probability()
     known = mapper.grid.known().reshape(shape)
@@ -126,12 +126,12 @@ def main(argv=None):
     mapper = OccupancyMapper(spec, prior=prior)
     cpu, _, _ = fuse(mapper, readings, False)
     q = score(mapper, truth, seen, path)
-    print(row(['log-odds B3', '-', '-', '-', '-'] + cells(q) + [f'{len(readings) / cpu:,.0f}',
-                                                                 rss(), '-']), flush=True)
+    print(row(['log-odds B3', '-', '-', '-', '-'] + cells(q)
+              + [f'{len(readings) / cpu:,.0f}', rss(), '-']), flush=True)
     for strength in args.strengths:
         for mu in args.miss_blocks:
-            options = dict(prior=prior, prior_strength=strength, false_alarm=args.false_alarm,
-                           miss_blocks=mu)
+            options = {'prior': prior, 'prior_strength': strength,
+                       'false_alarm': args.false_alarm, 'miss_blocks': mu}
             mapper = EmMapper(spec, **options)
             cpu, _, last = fuse(mapper, readings, False)
             q = score(mapper, truth, seen, path)
@@ -152,7 +152,7 @@ def main(argv=None):
 
 
 def cells(q):
-    """The metric cells of a row."""
+    """Return the metric cells of a row."""
     return [f'{q["free_recall"]:.3f}', f'{q["false_occupied"]:.4f}',
             f'{q["false_occupied_beyond_2"]:.4f}', f'{q["occupied_hit"]:.3f}',
             f'{q["unsafe_free"]:.4f}', f'{q["path_blocked"]:.4f}']

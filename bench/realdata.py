@@ -419,7 +419,8 @@ def parse_args(argv):
     parser.add_argument('--em-window', type=int, default=2000, help='EM online: readings')
     args = parser.parse_args(argv)
     for method in args.methods:
-        if method not in ('exact', 'nav2', 'em', 'em-online') and not (method[:1] == 'B' and method[1:].isdigit()):
+        if method not in ('exact', 'nav2', 'em', 'em-online') and \
+                not (method[:1] == 'B' and method[1:].isdigit()):
             parser.error(f'method {method!r} is not exact, nav2 or B<sectors>')
     if args.stride < 1:
         parser.error(f'--stride {args.stride} must be a positive integer')

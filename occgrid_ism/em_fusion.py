@@ -323,7 +323,7 @@ class EmMapper:
         return float(np.max(np.abs(self._rates(cells) - before)))
 
     def _rates(self, cells):
-        """Current rates of ``cells`` (an index or a slice): every total with the Beta prior."""
+        """Return the rates of ``cells`` (an index or a slice): the totals with the Beta prior."""
         a = self.prior * self.prior_strength
         hits = self._frozen_hits[cells] + self._window_hits[cells]
         count = self._frozen_count[cells] + self._window_count[cells]
@@ -374,7 +374,7 @@ class EmMapper:
         return self.grid.probability()
 
     def rates(self):
-        """The EM rate ``theta_c`` of every cell (the prior where no reading held it)."""
+        """Return the EM rate ``theta_c`` of every cell (the prior where no reading held it)."""
         return self._rates(slice(None)).reshape(self.spec.height, self.spec.width)
 
     def reset(self):
@@ -402,7 +402,7 @@ class EmMapper:
 
 def reading_cells(footprint, model, z):
     """
-    The cells of one reading that the SM relates to ``z``, grouped by ring.
+    Return the cells of one reading that the SM relates to ``z``, grouped by ring.
 
     A detection keeps the rings out to ``BEYOND_SIGMAS`` range-noise sigmas (and two rings)
     beyond ``z``; a miss keeps every ring.

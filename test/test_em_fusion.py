@@ -3,8 +3,6 @@
 import math
 
 import numpy as np
-import pytest
-
 from occgrid_ism.em_fusion import EmMapper
 from occgrid_ism.evaluation.metrics import near_cells
 from occgrid_ism.grid.cells import GridSpec
@@ -12,6 +10,7 @@ from occgrid_ism.mapping import OccupancyMapper, ReadingDropped
 from occgrid_ism.model.sensor_model import SensorModel
 from occgrid_ism.sim.scene import Scene
 from occgrid_ism.sim.simulator import sample_reading
+import pytest
 
 SPEC = GridSpec(0.05, 120, 120, -3.0, -3.0)
 MODEL = SensorModel(math.radians(25), 0.95, 0.02, 0.005, 4.0, 0.05, 0.05, 4.0)

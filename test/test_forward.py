@@ -4,10 +4,9 @@ import itertools
 import math
 
 import numpy as np
-import pytest
-
 from occgrid_ism.model.forward import forward_terms, ReadingCells
 from occgrid_ism.model.sensor_model import SensorModel
+import pytest
 
 MODEL = SensorModel(0.4, 0.9, 0.05, 0.02, 2.0, 0.1, 0.1, 2.0)
 

@@ -19,7 +19,8 @@ from occgrid_ism.grid.map_files import FREE_THRESH, OCCUPIED_THRESH
 from scipy.stats import rankdata
 
 __all__ = ['roc_auc', 'map_quality', 'target_errors', 'navigation_metrics', 'near_cells',
-           'path_blocked', 'robot_map_summary', 'Nav2RangeBaseline', 'OCCUPIED_THRESH', 'FREE_THRESH']
+           'path_blocked', 'robot_map_summary', 'Nav2RangeBaseline', 'OCCUPIED_THRESH',
+           'FREE_THRESH']
 
 OCCUPIED_P = 0.65
 

@@ -21,8 +21,6 @@ calibration maximises; with the beliefs of a map being built, the posteriors exp
 detection already explained by a likely wall gives its ring-mates little.
 """
 
-import math
-
 import numpy as np
 
 __all__ = ['ReadingCells', 'ForwardTerms', 'forward_terms', 'MAX_BELIEF']
@@ -79,7 +77,7 @@ class ReadingCells:
     @classmethod
     def one(cls, cells, mass, ring_starts, ring_range, z):
         """
-        The batch of one reading whose cells are already grouped (no checks: the caller's).
+        Return the batch of one reading whose cells are grouped already (the caller checks).
 
         ``ring_starts`` are the offsets of its groups in ``cells``, without the total.
         """
@@ -95,12 +93,12 @@ class ReadingCells:
 
     @property
     def group_reading(self):
-        """The reading of each group."""
+        """Return the reading of each group."""
         return self._indices()[0]
 
     @property
     def entry_group(self):
-        """The group of each entry."""
+        """Return the group of each entry."""
         return self._indices()[1]
 
     def _indices(self):
@@ -137,7 +135,7 @@ class ReadingCells:
 
     @classmethod
     def empty(cls):
-        """A batch of no reading."""
+        """Return a batch of no reading."""
         return cls(np.empty(0, np.int64), np.empty(0), [0], np.empty(0), [0], np.empty(0))
 
     def take(self, readings):
@@ -251,7 +249,7 @@ def forward_terms(batch, belief, model, false_alarm=0.0, miss_blocks=1.0):
     >>> terms = forward_terms(batch, [0.5], model)
     >>> round(float(terms.posterior[0]), 6)
     1.0
-    >>> miss = ReadingCells([0], [0.9], [0, 1], [1.0], [0, 1], [math.inf])
+    >>> miss = ReadingCells([0], [0.9], [0, 1], [1.0], [0, 1], [float('inf')])
     >>> round(float(forward_terms(miss, [0.5], model).posterior[0]), 4)    # 0.5 * 0.1 / 0.55
     0.0909
 

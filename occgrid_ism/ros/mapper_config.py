@@ -11,10 +11,10 @@ import os
 from types import SimpleNamespace
 
 from occgrid_ism import kernels
+from occgrid_ism.em_fusion import EmMapper, FUSION_KINDS
 from occgrid_ism.grid.cells import GridSpec, MAP_VALUES
 from occgrid_ism.grid.map_files import confined_path
 from occgrid_ism.grid.tiles import TILE_SIZES
-from occgrid_ism.em_fusion import EmMapper, FUSION_KINDS
 from occgrid_ism.mapping import enable_kernels, ISM_KINDS, OccupancyMapper, STORAGE_KINDS
 from occgrid_ism.model.prior import DEFAULT_PRIOR_DENSITY, prior_for_resolution
 from occgrid_ism.ros.parameter_files import FileParameters, NODE_PARAMETERS
