@@ -1,7 +1,5 @@
 """ism_mapper with fusion: em, in process: the map it publishes, as nav2 reads it."""
 
-import math
-
 import numpy as np
 from occgrid_ism.nodes.ism_mapper import IsmMapper
 from occgrid_ism.ros.parameters import ParameterError

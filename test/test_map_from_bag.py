@@ -172,8 +172,7 @@ def _bag_and_params(scene, tmp_path, storage):
     return bag, params
 
 
-def test_an_em_bag_map_is_the_core_em_of_every_reading_iterated_to_convergence(tmp_path,
-                                                                                 capsys):
+def test_an_em_bag_map_is_the_core_em_of_every_reading_to_convergence(tmp_path, capsys):
     from occgrid_ism.em_fusion import EmMapper
     bag = _tf_bag(tmp_path / 'bag', 'sqlite3')
     params = _params_file(tmp_path / 'params.yaml', {'topic': 'range'}, fusion='em',
