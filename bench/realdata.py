@@ -408,7 +408,7 @@ def parse_args(argv):
                         'scene raster')
     parser.add_argument('--diagnose', action='store_true',
                         help='print where the false occupied and unsafe free cells lie')
-    parser.add_argument('--em-strengths', type=float, nargs='+', default=[1.5],
+    parser.add_argument('--em-strengths', type=float, nargs='+', default=[1.0],
                         help='EM: Beta prior weights a + b, readings')
     parser.add_argument('--em-false-alarm', type=float, default=0.01)
     parser.add_argument('--em-miss-blocks', type=float, nargs='+', default=[0.6],

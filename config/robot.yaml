@@ -19,6 +19,7 @@
     origin: [-0.5, -0.5]
     prior: 0.0                # from prior_density (2.5 obstacles per m^2): 0.0062 at 5 cm
     fuse_misses: false        # +Inf clears nothing: a moving ring misses oblique walls often
+    fusion: log_odds          # em: EM over a window of readings, explaining away (README)
     ism: sectoral
     sectors: 3
     clamp_min: 0.12

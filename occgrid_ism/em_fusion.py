@@ -107,7 +107,7 @@ class EmMapper:
     miss_blocks : float
         Probability in [0, 1] that missed nearest targets end a reading as a miss (the paper's
         SM: 1); see :func:`~occgrid_ism.model.forward.forward_terms`. The defaults (this 0.6,
-        ``prior_strength`` 1.5) are measured on real logs (EVALUATION.md).
+        ``prior_strength`` 1) are measured on real logs (EVALUATION.md).
     window_readings : int, optional
         Most readings kept in the window; None keeps every reading (offline).
     iterations : int
@@ -137,7 +137,7 @@ class EmMapper:
 
     fusion = 'em'
 
-    def __init__(self, grid_spec, prior=DEFAULT_PRIOR, prior_strength=1.5, false_alarm=0.01,
+    def __init__(self, grid_spec, prior=DEFAULT_PRIOR, prior_strength=1.0, false_alarm=0.01,
                  miss_blocks=0.6, window_readings=None, iterations=4, max_iterations=50,
                  tolerance=1e-3, **mapper_options):
         for name in ('storage', 'grow', 'ism', 'sectors'):
@@ -293,7 +293,6 @@ class EmMapper:
             chunk = _Chunk(model, ReadingCells.concatenate(batches))
             self._window.append(chunk)
             self._window_size += len(chunk.batch)
-            self._window_count[chunk.cells] += chunk.count
             fresh.append(chunk)
         self._pending.clear()
         self._pending_size = 0
@@ -314,6 +313,9 @@ class EmMapper:
         terms = forward_terms(batch, self._rates(batch.cells), chunk.model, self.false_alarm,
                               self.miss_blocks)
         if chunk.posterior is None:
+            # Its cells' counts join the totals with its first posteriors, not before: the
+            # rates it is evaluated with are not diluted by readings that said nothing yet.
+            self._window_count[cells] += chunk.count
             self._window_hits[cells] += chunk.sums(terms.posterior)
             self._window_ratio[cells] += chunk.sums(terms.log_ratio)
         else:
@@ -341,8 +343,7 @@ class EmMapper:
             self._cursor = max(self._cursor - 1, 0)
             self._window_size -= n
             self.readings_frozen += n
-            if chunk.posterior is None:
-                self._evaluate(chunk)
+            self._evaluate(chunk)                # its last E-step, at the latest rates
             cells = chunk.cells
             hits, ratio = chunk.sums(chunk.posterior), chunk.sums(chunk.ratio)
             self._window_count[cells] -= chunk.count

@@ -108,7 +108,7 @@ def declare_mapper(declare):
     c.em_max_iterations = d('em.max_iterations', 50,
                             'fusion em: most EM iterations of map_from_bag over a whole bag',
                             1, 10_000)
-    c.em_prior_strength = d('em.prior_strength', 1.5,
+    c.em_prior_strength = d('em.prior_strength', 1.0,
                             'fusion em: weight of the prior of each cell, readings', 0.01, 1e4)
     c.em_false_alarm = d('em.false_alarm', 0.01,
                          'fusion em: probability that a reading is a false alarm', 0.0, 0.99)
