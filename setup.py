@@ -33,6 +33,7 @@ setup(
             'bringup_monitor = occgrid_ism.nodes.bringup_monitor:main',
             'map_from_bag = occgrid_ism.tools.map_from_bag:main',
             'record_bag = occgrid_ism.tools.record_bag:main',
+            'calibrate_sensor = occgrid_ism.tools.calibrate_sensor:main',
         ],
     },
 )

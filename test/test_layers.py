@@ -14,7 +14,7 @@ LAYERS = (
     ('ism', 'grid'),
     ('mapping',),
     ('em_fusion',),
-    ('sim', 'datasets', 'evaluation'),
+    ('sim', 'datasets', 'evaluation', 'calibration'),
     ('ros',),
     ('nodes', 'tools'),
 )

@@ -91,6 +91,9 @@ class RangeFusion:
         self.catch_up = None
         self._catching_up = False
         self._fov_warned = set()
+        #: ``on_fused(sensor, model, pose, z)``: called with each reading fused, its SM and
+        #: sensor pose in the map frame (a calibration records them), or None.
+        self.on_fused = None
         self._throttle = Throttle(5.0)
         self.dirty = True
         self.set_tolerances(pose_tolerance, transform_tolerance, max_tilt)
@@ -254,7 +257,10 @@ class RangeFusion:
                 return self._drop(sensor, source.reason,
                                   f'stamp {stamp * 1e-9:.3f}, frame {where}')
             model = sensor.model(reading.fov, float(msg.min_range), float(msg.max_range))
-            self.mapper.integrate(model, sensor.pose_from(base), reading.z)
+            pose = sensor.pose_from(base)
+            self.mapper.integrate(model, pose, reading.z)
+            if self.on_fused is not None:
+                self.on_fused(sensor, model, pose, reading.z)
         except ValueError as exc:
             reason = getattr(exc, 'reason', 'rejected')
             return self._drop(sensor, reason if reason in DROP_REASONS else 'rejected', str(exc))

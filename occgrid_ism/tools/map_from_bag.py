@@ -178,7 +178,8 @@ def _log_to_stderr(level, text):
     tqdm.write(f'[{level}] {text}', file=sys.stderr)
 
 
-def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
+def map_bag(path, config, names=None, progress=False, log=_log_to_stderr, mapper=None,
+            on_fused=None):
     """
     Feed a bag's messages to a fresh mapper of ``config``, as the node would have received them.
 
@@ -199,6 +200,11 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
         Show a progress bar on stderr.
     log : callable
         ``log(level, text)`` for the fusion's warnings.
+    mapper : object, optional
+        What the readings are fused into instead of the mapper of ``config``: anything with
+        ``integrate(model, pose, z)``, ``settle(progress=None)`` and ``spec``.
+    on_fused : callable, optional
+        ``on_fused(sensor, model, pose, z)`` of each reading fused (RangeFusion.on_fused).
 
     Returns
     -------
@@ -215,8 +221,10 @@ def map_bag(path, config, names=None, progress=False, log=_log_to_stderr):
     """
     from types import SimpleNamespace
     names = names or TopicNames()
-    _, mapper = build_mapper(config, offline=True)
+    if mapper is None:
+        _, mapper = build_mapper(config, offline=True)
     fusion = RangeFusion.from_config(mapper, config, log)
+    fusion.on_fused = on_fused
     window = WindowFollower(fusion, config, log) if config.rolling_window else None
     reader = _open_bag(path)
     start = time.perf_counter()
