@@ -128,7 +128,7 @@ class CalibrationData:
 
     def batch(self, model, readings=None):
         """
-        The :class:`ReadingCells` of the readings under candidate ``model``, and the beliefs.
+        Return the :class:`ReadingCells` of the readings under ``model``, and the beliefs.
 
         The chi-masses are the candidate's (eq 16); a cell partly inside the candidate FOV
         counts with the inside share of its cross section (its belief scaled by it), which
@@ -181,6 +181,7 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
         ``(model, pose, z)`` of each reading: its SensorModel, the sensor pose ``(x, y, yaw)``
         in the map frame, its range (``+inf`` for a miss).
     known : KnownMap
+        The reference map.
     sensor : str
         The sensor's name, for messages.
     widen : float
@@ -288,7 +289,7 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
 
 
 def _surface(known):
-    """The map's beliefs with the inside of its targets (cells surrounded by occupied) at 0."""
+    """Return the beliefs with the inside of the targets (cells amid occupied ones) at 0."""
     occ = (known.belief >= 0.5).reshape(known.spec.height, known.spec.width)
     inner = occ.copy()
     padded = np.pad(occ, 1, constant_values=False)
@@ -465,7 +466,7 @@ def calibrate(data, false_alarm=0.01, miss_blocks=1.0, tolerance=1e-4, max_evalu
 
 
 def _uncertainty(data, v):
-    """Standard errors and covariance from the Hessian (nan where a value sits at a bound)."""
+    """Return standard errors and covariance from the Hessian (nan for a value at a bound)."""
     bounds = _bounds(data.fov_limit)
     # Steps: a few percent of each value, and for the FOV no less than a degree's fraction
     # (cells enter it one by one, so the likelihood is smooth only above that scale).

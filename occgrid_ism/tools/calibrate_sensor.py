@@ -1,4 +1,4 @@
-"""
+r"""
 calibrate_sensor: each sensor's SM parameters measured from a recording on a known map.
 
 The bag's readings go through the mapper's own per-reading path (as in ``map_from_bag``: the
@@ -178,7 +178,7 @@ def report_lines(fits):
 
 
 def parameter_file(fits, node='ism_mapper'):
-    """The mapper parameter file of the fits, as a dict (sensors, and em.* weighted)."""
+    """Return the mapper parameter file of the fits as a dict (sensors, em.* weighted)."""
     sensors = {f.sensor: {k: float(f.values[k]) for k in SENSOR_KEYS} for f in fits}
     total = sum(f.readings for f in fits)
     em = {key: float(sum(f.values[key] * f.readings for f in fits) / total)
