@@ -21,10 +21,12 @@ with the map's own beliefs as the prior instead of one prior for every cell. A c
 detections another cell explains learns little from them, a cell a reading passed through is
 emptied, and a cell no reading tells anything about stays unknown, as in log-odds fusion.
 
-Readings are kept in a window (every reading, offline) and evaluated again at each iteration;
-a reading leaving the window is frozen: its posteriors, its count and its ratios join each
-cell's totals for good, and it is not evaluated again. Memory: the window's cells (about 60
-bytes each) and 20 bytes a map cell.
+Readings are kept in a window: every reading offline, each evaluated again at every pass over
+them; the last ``window_readings`` online, where each settle evaluates the new readings and,
+in turn, ``iterations`` times as many older ones (incremental EM: the rates follow every
+E-step at once). A reading leaving the window is frozen: its last posteriors, its count and
+its ratios join each cell's totals for good, and it is not evaluated again. Memory: the
+window's cells (about 60 bytes each) and 36 bytes a map cell.
 """
 
 from collections import deque
