@@ -80,6 +80,7 @@ def test_fusion_is_log_odds_by_default_and_em_builds_an_em_mapper():
     ({'fusion': 'em', 'rolling_window': True}, 'rolling_window True'),
     ({'fusion': 'em', 'em': {'miss_blocks': 1.5}}, 'em.miss_blocks'),
     ({'fusion': 'em', 'em': {'window_readings': 0}}, 'em.window_readings'),
+    ({'fusion': 'em', 'width': 8000, 'height': 8000}, 'up to 32,000,000 cells'),
 ])
 def test_a_bad_fusion_setting_is_named_with_what_is_allowed(values, needle):
     values.setdefault('sensors', {'names': ['a']})

@@ -37,6 +37,9 @@ __all__ = ['declare_mapper', 'build_mapper', 'read_config', 'unknown_parameters'
 #: the map again). A pose glitched 1 km away would otherwise grow a 5 cm map to 400 M cells.
 GROW_MAX_CELLS = 32_000_000
 
+#: Most cells of a map fused by EM: its per-cell totals take 36 bytes a cell (1.15 GB here).
+EM_MAX_CELLS = GROW_MAX_CELLS
+
 #: Executors the node can run on (see ros/spin.py).
 EXECUTORS = ('single_threaded', 'events')
 
@@ -229,6 +232,11 @@ def _validate_storage(c):
     if c.grow and c.grow_max_cells < c.width * c.height:
         raise ParameterError(f"parameter 'grow_max_cells' is {c.grow_max_cells!r}; allowed: at "
                              f'least width x height ({c.width * c.height})')
+    if c.fusion == 'em' and c.width * c.height > EM_MAX_CELLS:
+        raise ParameterError(f"parameter 'fusion' is 'em' with width x height "
+                             f'{c.width} x {c.height} = {c.width * c.height:,} cells; allowed: '
+                             f'fusion em up to {EM_MAX_CELLS:,} cells (it keeps 36 bytes a '
+                             'cell beside the grid), or fusion log_odds')
     if c.fusion == 'em' and (c.storage != 'dense' or c.grow or c.rolling_window):
         raise ParameterError(f"parameter 'fusion' is 'em' with storage {c.storage!r}, grow "
                              f'{c.grow!r}, rolling_window {c.rolling_window!r}; allowed: fusion '
