@@ -171,7 +171,7 @@ def _model_with(model, fov, pd_max, sigma0, sigma_slope, r_max=None):
 
 
 def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_readings=3000,
-            min_readings=50, rng=0, noise_margin=3.0, surface_only=True):
+            min_readings=50, rng=0, noise_margin=3.0, surface_only=True, skip_unknown=False):
     """
     Build the footprints of a sensor's readings on a known map, once.
 
@@ -202,6 +202,10 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
         Leave out the occupied cells whose eight neighbours are all occupied (a target's
         inside): a reading reaches them only through its surface, which hides them unless
         ``miss_blocks < 1`` lets it pass; it makes thick targets as cheap as thin ones.
+    skip_unknown : bool
+        Leave out the readings whose footprint holds a cell of unknown state (a belief strictly
+        between 0 and 1) no farther than their range (``r_max`` for a miss): what such a
+        reading says depends on a belief that is a guess.
 
     Returns
     -------
@@ -236,7 +240,7 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
     ring_range = None
     x_hi = spec.origin_x + spec.width * spec.resolution
     y_hi = spec.origin_y + spec.height * spec.resolution
-    inside_pose = 0
+    inside_pose = skipped = 0
     for k in order:
         model, pose, z = readings[k]
         z = float(z)
@@ -255,6 +259,12 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
         if ring_range is None or ring_range.size < fp.ring_range.size:
             ring_range = fp.ring_range
         belief = belief_map[fp.cells]
+        if skip_unknown:
+            reach = z if math.isfinite(z) else base.r_max
+            unsure = (belief > 0.0) & (belief < 1.0) & (fp.ring_range[fp.ring] <= reach)
+            if unsure.any():
+                skipped += 1
+                continue
         kept = np.flatnonzero(belief > 0.0)
         index = len(z_kept)
         z_kept.append(z)
@@ -274,13 +284,15 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
         parts['cs_hi'].append(fp.cs_hi[kept])
     if not z_kept:
         where = 'its poses all lie outside the map' if inside_pose == 0 else \
-            'no footprint holds a cell of the map'
+            'no footprint holds a cell of the map' if not skipped else \
+            f'{skipped} see unknown cells, the others no cell of the map'
         raise CalibrationError(f'sensor {sensor}: none of its {len(order)} reading(s) overlaps '
                                f'the map ({where}; map {spec.width}x{spec.height} cells at '
                                f'{spec.resolution} m from ({spec.origin_x}, {spec.origin_y}))')
     if len(z_kept) < min_readings:
-        raise CalibrationError(f'sensor {sensor}: {len(z_kept)} reading(s) overlap the map, '
-                               f'fewer than the {min_readings} a calibration needs')
+        also = f' ({skipped} more see unknown cells)' if skipped else ''
+        raise CalibrationError(f'sensor {sensor}: {len(z_kept)} reading(s) overlap the map'
+                               f'{also}, fewer than the {min_readings} a calibration needs')
     arrays = {k: np.concatenate(v) for k, v in parts.items()}
     return CalibrationData(base, np.asarray(z_kept), arrays['reading'], arrays['ring'],
                            arrays['belief'], arrays['bearing'], arrays['cs_lo'],

@@ -2,6 +2,7 @@
 
 import math
 import os
+import re
 
 import numpy as np
 from occgrid_ism.calibration import calibrate, KnownMap, prepare
@@ -135,9 +136,12 @@ def test_the_command_line_writes_a_parameter_file_the_mapper_loads(bag, tmp_path
     code = calibrate_sensor.main([bag_path, '--params-file', params, '--scene', SCENE,
                                   '--out', str(out)])
     assert code == 0, capsys.readouterr().err
-    for name in ('calibration.yaml', 'calibration.md', 's0_detection.png', 's1_residuals.png',
+    # Both sensors have the vl53l0x preset: one fit of their pooled readings, its plots named
+    # after the first.
+    for name in ('calibration.yaml', 'calibration.md', 's0_detection.png', 's0_residuals.png',
                  's0_detection.csv'):
         assert (out / name).stat().st_size > 0
+    assert not (out / 's1_detection.png').exists()
     assert (out / 's0_detection.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     config = read_config(load_parameters([params, str(out / 'calibration.yaml')], [],
                                          'ism_mapper', '/'))
@@ -145,7 +149,7 @@ def test_the_command_line_writes_a_parameter_file_the_mapper_loads(bag, tmp_path
     fitted = written['/**/ism_mapper']['ros__parameters']['sensors']
     for sensor in config.sensors:
         # The mapper's model is the written one (the accuracy is the core test's: 750
-        # readings a sensor here, of which 150 detections).
+        # readings a sensor here, of which 150 detections, pooled).
         model = sensor.model(sensor.device.fov, sensor.device.min_range,
                              sensor.device.max_range)
         assert set(fitted[sensor.name]) == set(calibrate_sensor.SENSOR_KEYS)
@@ -155,7 +159,54 @@ def test_the_command_line_writes_a_parameter_file_the_mapper_loads(bag, tmp_path
         assert math.degrees(abs(model.fov - TRUE['fov'])) < 7.0
     assert config.em_false_alarm == pytest.approx(FALSE_ALARM, rel=0.3)
     report = (out / 'calibration.md').read_text()
-    assert '| sigma0 |' in report and '## s1' in report
+    assert '| sigma0 |' in report and '## s0, s1 (one fit' in report
+    assert fitted['s0'] == fitted['s1']
+
+
+def _map_pair(base, unknown_x):
+    """Save the scene as a nav2 map pair at 2 cm, the cells left of ``unknown_x`` unknown."""
+    from occgrid_ism.grid.map_files import save_map
+    known = _known(0.02)
+    occupied = known.belief.reshape(known.spec.height, known.spec.width) > 0.5
+    x = known.spec.origin_x + (np.arange(known.spec.width) + 0.5) * known.spec.resolution
+    observed = np.broadcast_to(x >= unknown_x, occupied.shape)
+    save_map(str(base), occupied.astype(float), observed, known.spec)
+    return str(base) + '.yaml', known.spec, occupied, observed
+
+
+def test_a_nav2_map_pair_reads_as_occupied_free_and_unknown(tmp_path):
+    path, spec, occupied, observed = _map_pair(tmp_path / 'room', 3.0)
+    known = calibrate_sensor.load_reference(map_path=path, unknown_belief=0.3)
+    assert (known.spec.width, known.spec.height) == (spec.width, spec.height)
+    assert known.spec.origin_x == pytest.approx(spec.origin_x)
+    belief = known.belief.reshape(occupied.shape)
+    assert occupied.any() and (~observed).any()
+    assert np.all(belief[observed & occupied] == 1.0)
+    assert np.all(belief[observed & ~occupied] == 0.0)
+    assert np.all(belief[~observed] == 0.3)
+    default = calibrate_sensor.load_reference(map_path=path).belief.reshape(occupied.shape)
+    assert np.all(default[~observed] == 0.5)
+
+
+def test_the_command_line_calibrates_each_sensor_alone_on_a_map_pair(bag, tmp_path, capsys):
+    bag_path, params = bag
+    path = _map_pair(tmp_path / 'room', 3.0)[0]
+    out = tmp_path / 'out'
+    code = calibrate_sensor.main([bag_path, '--params-file', params, '--map', path,
+                                  '--out', str(out), '--per-sensor', '--no-plots'])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    # The readings that see the unknown part (x < 3 m) are left out: about one in six.
+    used = [int(n) for n in re.findall(r'^s[01]: (\d+) readings', printed.out, re.M)]
+    assert len(used) == 2 and all(500 < n < 700 for n in used), printed.out
+    written = yaml.safe_load((out / 'calibration.yaml').read_text())
+    fitted = written['/**/ism_mapper']['ros__parameters']['sensors']
+    assert fitted['s0'] != fitted['s1']                # two fits, of different readings
+    for name in ('s0', 's1'):
+        assert fitted[name]['pd_max'] == pytest.approx(TRUE['pd_max'], rel=0.25)
+    report = (out / 'calibration.md').read_text()
+    assert '## s0\n' in report and '## s1\n' in report
+    assert not list(out.glob('*.png'))
 
 
 def _far_scene(path):

@@ -6,14 +6,20 @@ parameter file's sensors, pose sources and TF, misses included), then each senso
 by maximum likelihood on the reference map (:mod:`occgrid_ism.calibration`)::
 
     ros2 run occgrid_ism calibrate_sensor BAG --params-file config/mapper.yaml \\
-        (--map room.yaml | --scene scene.yaml) [--out DIR] [--sensors a b] [--max-readings N]
+        (--map room.yaml | --scene scene.yaml) [--out DIR] [--sensors a b] [--max-readings N] \\
+        [--per-sensor]
+
+Sensors of the same preset and settings share one fit of their pooled readings (``--max-readings``
+of them at most, a seeded random subset), each sensor getting its result; ``--per-sensor`` fits
+each alone (it costs a fit per sensor). The readings that see an unknown cell of a map pair no
+farther than their range are left out; ``--unknown-belief P`` keeps them, that cell at belief P.
 
 Written in DIR: ``calibration.yaml`` (a parameter file the mapper loads after its own: each
 sensor's ``fov``, ``pd_max``, ``sigma0``, ``sigma_slope``, and the reading-weighted
 ``em.false_alarm`` and ``em.miss_blocks``), ``calibration.md`` (preset, fitted and standard error
-of every parameter), and per sensor ``<name>_detection.png`` (share of readings detecting
-against the bearing of the nearest mapped target, measured, fitted and preset) and
-``<name>_residuals.png`` (range minus the nearest mapped target's range, with the fitted and
+of every parameter), and per fit (named after its first sensor) ``<name>_detection.png`` (share of
+readings detecting against the bearing of the nearest mapped target, measured, fitted and preset)
+and ``<name>_residuals.png`` (range minus the nearest mapped target's range, with the fitted and
 preset +-sigma(r)), with their numbers in CSV files.
 
 Exit codes: 0 when the files are written; 1 for anything it cannot calibrate, in one line that
@@ -64,12 +70,14 @@ class _Recorder:
         return None
 
 
-def load_reference(map_path=None, scene_path=None, resolution=SCENE_RESOLUTION):
+def load_reference(map_path=None, scene_path=None, resolution=SCENE_RESOLUTION,
+                   unknown_belief=0.5):
     """
     Read the reference map: a nav2 map pair (its trinary reading) or a scene's raster.
 
     A map pair's occupied cells are known occupied, its free cells free and its unknown cells
-    get belief 0.5. Raises CalibrationInputError naming the file.
+    get ``unknown_belief`` (the calibration leaves out, by default, the readings that see one:
+    see :func:`main`). Raises CalibrationInputError naming the file.
     """
     if (map_path is None) == (scene_path is None):
         raise CalibrationInputError('give one reference map: --map MAP.yaml or --scene FILE')
@@ -103,7 +111,7 @@ def load_reference(map_path=None, scene_path=None, resolution=SCENE_RESOLUTION):
     occupied = occupancy > occupied_thresh
     unknown = ~occupied & (occupancy >= free_thresh)
     spec = GridSpec(res, image.shape[1], image.shape[0], origin[0], origin[1])
-    return KnownMap(spec, occupied, unknown)
+    return KnownMap(spec, occupied, unknown, unknown_belief)
 
 
 def record_readings(bag, config, names=None, sensors=None, progress=False):
@@ -140,6 +148,25 @@ def record_readings(bag, config, names=None, sensors=None, progress=False):
     return readings
 
 
+def sensor_groups(readings, per_sensor=False):
+    """
+    Return the sensors fitted together: ``[(names, readings)]``, in the order of ``readings``.
+
+    Sensors whose first readings have the same SensorModel (same preset and settings) share
+    one fit of their pooled readings, each of them getting its result; ``per_sensor`` fits
+    each alone.
+    """
+    groups = {}
+    for name, sensor_readings in readings.items():
+        m = sensor_readings[0][0]
+        key = name if per_sensor else (m.fov, m.pd_max, m.sigma0, m.sigma_slope, m.z_max,
+                                       m.sigma_miss, m.r_min, m.r_max)
+        names, pooled = groups.setdefault(key, ([], []))
+        names.append(name)
+        pooled.extend(sensor_readings)
+    return list(groups.values())
+
+
 def _fmt(value, unit):
     if not math.isfinite(value):
         return 'n/a'
@@ -164,7 +191,10 @@ def report_lines(fits):
              'Maximum likelihood of the SM (eq 7-16) with false alarms and miss_blocks on the '
              'reference map; standard errors from the Hessian (a lower bound).', '']
     for fit in fits:
-        lines += [f'## {fit.sensor}', '',
+        names = _names(fit)
+        heading = names[0] if len(names) == 1 else \
+            f'{", ".join(names)} (one fit of their pooled readings)'
+        lines += [f'## {heading}', '',
                   f'{fit.readings} readings, log-likelihood {fit.start_log_likelihood:.1f} '
                   f'(preset) -> {fit.log_likelihood:.1f} (fitted), {fit.evaluations} '
                   f'evaluations in {fit.seconds:.1f} s', '',
@@ -177,9 +207,15 @@ def report_lines(fits):
     return lines
 
 
+def _names(fit):
+    """Return the sensors a fit is of (``fit.sensors``, else its one sensor)."""
+    return list(getattr(fit, 'sensors', None) or [fit.sensor])
+
+
 def parameter_file(fits, node='ism_mapper'):
     """Return the mapper parameter file of the fits as a dict (sensors, em.* weighted)."""
-    sensors = {f.sensor: {k: float(f.values[k]) for k in SENSOR_KEYS} for f in fits}
+    sensors = {name: {k: float(f.values[k]) for k in SENSOR_KEYS}
+               for f in fits for name in _names(f)}
     total = sum(f.readings for f in fits)
     em = {key: float(sum(f.values[key] * f.readings for f in fits) / total)
           for key in ('false_alarm', 'miss_blocks')}
@@ -300,6 +336,9 @@ def _parser():
     reference.add_argument('--scene', metavar='SCENE.yaml', help='reference scene file')
     parser.add_argument('--resolution', type=float, default=SCENE_RESOLUTION,
                         help='raster resolution of a scene, m (default %(default)s)')
+    parser.add_argument('--unknown-belief', type=float, default=None, metavar='P',
+                        help='keep the readings that see unknown cells of a map pair, at this '
+                        'occupancy belief (default: leave those readings out)')
     parser.add_argument('-o', '--out', default='calibration', metavar='DIR',
                         help='output directory (default %(default)s)')
     parser.add_argument('--sensors', nargs='+', metavar='NAME',
@@ -309,6 +348,9 @@ def _parser():
                         '(default %(default)s)')
     parser.add_argument('--min-readings', type=int, default=50, metavar='N',
                         help='fewest readings on the map a sensor needs (default %(default)s)')
+    parser.add_argument('--per-sensor', action='store_true',
+                        help='fit every sensor alone (default: sensors of the same preset and '
+                        'settings share one fit of their pooled readings)')
     parser.add_argument('--no-plots', action='store_true', help='no PNG plots or CSV tables')
     return parser
 
@@ -323,23 +365,41 @@ def main(argv=None):
                                         '[0.001, 1] m')
         if args.max_readings < 1 or args.min_readings < 1:
             raise CalibrationInputError('--max-readings and --min-readings must be at least 1')
-        known = load_reference(args.map, args.scene, args.resolution)
+        if args.unknown_belief is not None and not 0.0 <= args.unknown_belief < 1.0:
+            raise CalibrationInputError(f'--unknown-belief={args.unknown_belief!r} must lie '
+                                        'in [0, 1)')
+        skip_unknown = args.unknown_belief is None
+        known = load_reference(args.map, args.scene, args.resolution,
+                               0.5 if skip_unknown else args.unknown_belief)
         names = TopicNames(args.node)
         config = read_config(load_parameters(args.params_file, args.param, args.node, '/'))
         start = time.perf_counter()
         readings = record_readings(args.bag, config, names, args.sensors)
+        stages = {'bag': time.perf_counter() - start, 'footprints': 0.0, 'fit': 0.0}
+        print(f'read the bag: {sum(len(r) for r in readings.values())} readings of '
+              f'{len(readings)} sensor(s) in {stages["bag"]:.1f} s')
         fits = []
-        for name, sensor_readings in readings.items():
-            data = prepare(sensor_readings, known, name, max_readings=args.max_readings,
-                           min_readings=args.min_readings)
+        for group, group_readings in sensor_groups(readings, args.per_sensor):
+            label = group[0] if len(group) == 1 else f'{", ".join(group)} (pooled)'
+            clock = time.perf_counter()
+            data = prepare(group_readings, known, label, max_readings=args.max_readings,
+                           min_readings=args.min_readings, skip_unknown=skip_unknown)
+            data.sensor = group[0]
+            stages['footprints'] += time.perf_counter() - clock
             fit = calibrate(data, config.em_false_alarm, config.em_miss_blocks)
+            fit.sensors = list(group)
+            stages['fit'] += fit.seconds
             fits.append(fit)
-            print(f'{name}: {fit.readings} readings, ' + ', '.join(
+            print(f'{label}: {fit.readings} readings, ' + ', '.join(
                 f'{k} {_fmt(fit.values[k], "deg" if k == "fov" else "")}' for k in PARAMETERS)
-                + f' ({fit.seconds:.1f} s)')
+                + f' (footprints {time.perf_counter() - clock - fit.seconds:.1f} s, fit '
+                f'{fit.seconds:.1f} s)')
+        clock = time.perf_counter()
         paths = write_outputs(fits, args.out, not args.no_plots, args.node)
-        print(f'calibrated {len(fits)} sensor(s) in {time.perf_counter() - start:.1f} s; '
-              f'wrote {", ".join(paths)}')
+        stages['files'] = time.perf_counter() - clock
+        print(f'calibrated {len(readings)} sensor(s) in {len(fits)} fit(s) in '
+              f'{time.perf_counter() - start:.1f} s (' + ', '.join(
+                  f'{k} {v:.1f} s' for k, v in stages.items()) + f'); wrote {", ".join(paths)}')
     except (ParameterError, BagInputError, ParameterFileError, CalibrationError,
             CalibrationInputError) as exc:
         print(f'calibrate_sensor: error: {" ".join(str(exc).split())}', file=sys.stderr)
