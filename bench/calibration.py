@@ -186,10 +186,11 @@ def timing_table(args, known, tmp):
     print(row(['---'] * len(header)))
     groups = calibrate_sensor.sensor_groups(readings)
     alone = calibrate_sensor.sensor_groups(readings, per_sensor=True)[:args.per_sensor_fits]
-    for label, chosen, factor in (('pooled ring (default)', groups, 1.0),
-                                  (f'per sensor, {len(alone)} measured x '
-                                   f'{args.ring / max(len(alone), 1):g}', alone,
-                                   args.ring / max(len(alone), 1))):
+    variants = [('pooled ring (default)', groups, 1.0)]
+    if alone:
+        variants.append((f'per sensor, {len(alone)} measured x {args.ring / len(alone):g}',
+                         alone, args.ring / len(alone)))
+    for label, chosen, factor in variants:
         footprints = fitting = 0.0
         fits = []
         for group, group_readings in chosen:

@@ -393,19 +393,24 @@ def _negative_log_likelihood(data, v, readings=None):
 
 
 def _hessian(f, v, steps):
-    """Central-difference Hessian of ``f`` at ``v``."""
+    """
+    Central-difference Hessian of ``f`` at ``v``, second-order accurate.
+
+    The diagonal from ``f(v +- e_i)``; a cross term from ``f(v + e_i + e_j)`` and
+    ``f(v - e_i - e_j)`` with those (Abramowitz and Stegun 25.3.27): ``1 + 2n + n(n - 1)``
+    evaluations.
+    """
     n = v.size
     f0 = f(v)
-    h = np.zeros((n, n))
+    e = np.diag(steps)
+    plus = np.array([f(v + e[i]) for i in range(n)])
+    minus = np.array([f(v - e[i]) for i in range(n)])
+    h = np.diag((plus - 2.0 * f0 + minus) / steps ** 2)
     for i in range(n):
-        ei = np.zeros(n)
-        ei[i] = steps[i]
-        h[i, i] = (f(v + ei) - 2.0 * f0 + f(v - ei)) / steps[i] ** 2
         for j in range(i):
-            ej = np.zeros(n)
-            ej[j] = steps[j]
-            h[i, j] = h[j, i] = (f(v + ei + ej) - f(v + ei - ej) - f(v - ei + ej)
-                                 + f(v - ei - ej)) / (4.0 * steps[i] * steps[j])
+            both = f(v + e[i] + e[j]) + f(v - e[i] - e[j])
+            h[i, j] = h[j, i] = (both - plus[i] - plus[j] - minus[i] - minus[j] + 2.0 * f0) / \
+                (2.0 * steps[i] * steps[j])
     return h
 
 
