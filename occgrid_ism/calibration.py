@@ -122,20 +122,13 @@ class CalibrationData:
         self.near_range = near_range
         self.near_bearing = near_bearing
         self.sensor = sensor
+        self._cache = None          # the last layout of all the readings (see batch)
 
     def __len__(self):
         return int(self.z.size)
 
-    def batch(self, model, readings=None):
-        """
-        Return the :class:`ReadingCells` of the readings under ``model``, and the beliefs.
-
-        The chi-masses are the candidate's (eq 16); a cell partly inside the candidate FOV
-        counts with the inside share of its cross section (its belief scaled by it), which
-        keeps the likelihood smooth in the FOV. ``readings`` (a boolean mask of the readings)
-        keeps some of them only.
-        """
-        half = model.fov / 2.0
+    def _layout(self, half, readings):
+        """Return what a batch of the FOV ``2 half`` holds besides the chi-masses."""
         keep = (self.cs_hi > -half) & (self.cs_lo < half)
         z = self.z
         if readings is not None:
@@ -154,14 +147,33 @@ class CalibrationData:
         group_start = np.append(starts, n)
         reading_start = np.searchsorted(reading[starts], np.arange(z.size + 1), side='left')
         lo, hi = self.cs_lo[keep], self.cs_hi[keep]
-        mass = np.maximum(model.chi_cdf(hi) - model.chi_cdf(lo), 0.0)
         # The share of a cell's cross section inside the FOV scales its belief: a cell enters
         # the FOV smoothly (the footprint's rule, centre inside, is this share's step at 1/2).
         width = np.maximum(hi - lo, 1e-12)
         inside = (np.minimum(hi, half) - np.maximum(lo, -half)) / width
         belief = self.belief[keep] * np.clip(inside, 0.0, 1.0)
-        batch = ReadingCells(np.arange(n), mass, group_start, self.ring_range[ring[starts]],
-                             reading_start, z)
+        return (half, lo, hi, belief, np.arange(n), group_start, self.ring_range[ring[starts]],
+                reading_start, z)
+
+    def batch(self, model, readings=None):
+        """
+        Return the :class:`ReadingCells` of the readings under ``model``, and the beliefs.
+
+        The chi-masses are the candidate's (eq 16); a cell partly inside the candidate FOV
+        counts with the inside share of its cross section (its belief scaled by it), which
+        keeps the likelihood smooth in the FOV. ``readings`` (a boolean mask of the readings)
+        keeps some of them only. The layout of the last FOV asked for with all the readings is
+        kept: the candidates of an optimiser's step mostly share their FOV.
+        """
+        half = model.fov / 2.0
+        cached = self._cache if readings is None else None
+        if cached is None or cached[0] != half:
+            cached = self._layout(half, readings)
+            if readings is None:
+                self._cache = cached
+        _, lo, hi, belief, cells, group_start, group_range, reading_start, z = cached
+        mass = np.maximum(model.chi_cdf(hi) - model.chi_cdf(lo), 0.0)
+        batch = ReadingCells(cells, mass, group_start, group_range, reading_start, z)
         return batch, belief
 
 
@@ -354,10 +366,12 @@ class Calibration:
         data = self.data
         z = data.z
         data.z = np.full(z.size, math.inf)
+        data._cache = None
         try:
             batch, belief = data.batch(model)
         finally:
             data.z = z
+            data._cache = None
         p_miss = np.exp(forward_terms(batch, belief, model, fa, mu).log_likelihood)
         return 1.0 - p_miss
 
