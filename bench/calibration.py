@@ -9,7 +9,12 @@ the preset and fits on the scene's 2 cm raster (occgrid_ism.calibration).
 Table 1: the parameters recovered from ``--seconds`` of a 4-sensor ring (pooled) for each
 ``--max-readings``, against the truth, with the time of the footprints and of the fit.
 
-Table 2: the stages of ``calibrate_sensor`` on a bag of ``--bag-seconds`` of a ``--ring``-sensor
+Table 2: the maps of the recording's detections made with the preset and with the calibrated SM
+of the last fit of table 1 (the log-odds sectoral ISM B3, and EM with the fusion defaults or the
+fitted false-alarm rate and miss_blocks), scored against the scene's raster at
+``--map-resolution`` as bench/em_fusion.py scores (on the cells the preset's footprints saw).
+
+Table 3: the stages of ``calibrate_sensor`` on a bag of ``--bag-seconds`` of a ``--ring``-sensor
 ring (TF, mounts on /tf_static): reading the bag (the mapper's per-reading path), footprints, fit
 and files, for one pooled fit of the ring (the default) and for ``--per-sensor-fits`` sensors
 fitted alone; the reading time scaled to ``--target-seconds`` (it grows with the bag; the
@@ -17,7 +22,8 @@ footprints and the fit are bounded by ``--max-readings``, whatever the bag's len
 
 python3 bench/calibration.py [--seconds 60] [--max-readings 500 1000 2000 3000]
                              [--bag-seconds 60] [--ring 12] [--target-seconds 600]
-                             [--fit-readings 3000] [--per-sensor-fits 2] [--skip-bag]
+                             [--fit-readings 3000] [--per-sensor-fits 2] [--map-resolution 0.05]
+                             [--skip-maps] [--skip-bag]
 """
 
 import argparse
@@ -134,6 +140,68 @@ def recovery_table(args, known):
     print(row(['true', f'{math.degrees(TRUE["fov"]):.2f}', f'{math.degrees(true_star):.2f}',
                TRUE['pd_max'], TRUE['sigma0'], TRUE['sigma_slope'],
                f'{results[-1][2]:.4g} at {results[-1][1]:.2f} m', FALSE_ALARM, '', '']))
+    return start, fit
+
+
+#: Metrics of table 2: ``(key of navigation_metrics, column, better)``.
+METRICS = (('false_occupied', 'false occ', 'lower'),
+           ('false_occupied_beyond_2', 'false occ > 2 cells', 'lower'),
+           ('occupied_hit', 'walls found', 'higher'),
+           ('unsafe_free', 'unsafe free', 'lower'),
+           ('free_recall', 'free recall', 'higher'),
+           ('path_blocked', 'path blocked', 'lower'))
+
+
+def map_table(args, preset_model, fit):
+    """Print the maps of the recording's detections with the preset and the calibrated SM."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from em_fusion import score, seen_cells
+    from occgrid_ism.em_fusion import EmMapper
+    from occgrid_ism.mapping import OccupancyMapper
+    from occgrid_ism.model.prior import prior_for_resolution
+    path, detections = [], []
+    for event in events(args.seconds, 4):
+        if isinstance(event, BasePose):
+            path.append(event.pose)
+        elif math.isfinite(event.z):
+            detections.append((event.stamp, event.pose, event.z))
+    truth_map = known_map(args.map_resolution)
+    spec = truth_map.spec
+    truth = truth_map.belief.reshape(spec.height, spec.width) > 0.5
+    seen = seen_cells(spec, [(t, preset_model, p, z) for t, p, z in detections])
+    prior = prior_for_resolution(args.map_resolution)
+    header = ['method', 'SM'] + [m[1] for m in METRICS]
+    print(row(header))
+    print(row(['---'] * len(header)))
+    for method in ('B3', 'em'):
+        scores = []
+        for model, fa, mu in ((preset_model, 0.01, 0.6),
+                              (fit.model, fit.values['false_alarm'], fit.values['miss_blocks'])):
+            if method == 'B3':
+                mapper = OccupancyMapper(spec, ism='sectoral', sectors=3, prior=prior)
+            else:
+                mapper = EmMapper(spec, prior=prior, false_alarm=fa, miss_blocks=mu)
+            mapper.prepare_discs(model)
+            for _, pose, z in detections:
+                try:
+                    mapper.integrate(model, pose, z)
+                except ValueError:
+                    pass
+            if method == 'em':
+                mapper.settle()
+            scores.append(score(mapper, truth, seen, path))
+        for label, q in zip(('preset', 'calibrated'), scores):
+            print(row([method, label] + [f'{q[k]:.4f}' for k, _, _ in METRICS]))
+        changes = [_change(scores[0][k], scores[1][k], b) for k, _, b in METRICS]
+        print(row([method, 'change'] + changes), flush=True)
+
+
+def _change(preset, calibrated, better):
+    diff = calibrated - preset
+    if abs(diff) < 1e-12:
+        return '='
+    good = diff < 0 if better == 'lower' else diff > 0
+    return f'{diff:+.4f} ({"better" if good else "worse"})'
 
 
 def write_bag(path, seconds, count):
@@ -217,15 +285,17 @@ def parse_args(argv):
     parser.add_argument('--seconds', type=float, default=60.0, help='recording of table 1')
     parser.add_argument('--max-readings', type=int, nargs='+', default=[500, 1000, 2000, 3000])
     parser.add_argument('--resolution', type=float, default=0.02, help='raster, m')
-    parser.add_argument('--bag-seconds', type=float, default=60.0, help='bag of table 2')
+    parser.add_argument('--bag-seconds', type=float, default=60.0, help='bag of table 3')
     parser.add_argument('--ring', type=int, default=12, help="sensors on the bag's robot")
     parser.add_argument('--target-seconds', type=float, default=600.0,
                         help='bag length the reading time is scaled to')
     parser.add_argument('--fit-readings', type=int, default=3000,
-                        help="--max-readings of table 2 (the tool's default)")
+                        help="--max-readings of table 3 (the tool's default)")
     parser.add_argument('--per-sensor-fits', type=int, default=2,
-                        help='sensors fitted alone in table 2 (their time scaled to the ring)')
-    parser.add_argument('--skip-bag', action='store_true', help='table 1 only')
+                        help='sensors fitted alone in table 3 (their time scaled to the ring)')
+    parser.add_argument('--map-resolution', type=float, default=0.05, help='table 2 maps, m')
+    parser.add_argument('--skip-maps', action='store_true', help='no table 2')
+    parser.add_argument('--skip-bag', action='store_true', help='no table 3')
     return parser.parse_args(argv)
 
 
@@ -233,7 +303,10 @@ def main(argv=None):
     """Print the tables."""
     args = parse_args(argv)
     known = known_map(args.resolution)
-    recovery_table(args, known)
+    preset_model, fit = recovery_table(args, known)
+    if not args.skip_maps:
+        print()
+        map_table(args, preset_model, fit)
     if not args.skip_bag:
         print()
         with tempfile.TemporaryDirectory() as tmp:
