@@ -62,10 +62,11 @@ def ring(count, rate=RATE):
 
 
 def events(seconds, count, seed=3):
-    """Yield the robot's events, a reading in ten replaced by a uniform range."""
+    """Yield ``seconds`` of the robot's events (laps of its path), a reading in ten false."""
     scene = load_scene(SCENE)
     sensors = ring(count)
-    robot = Robot(scene, PathFollower.from_path(scene.robot, 1), sensors,
+    laps = max(1, int(math.ceil(seconds / 60.0)))             # a lap lasts more than 60 s
+    robot = Robot(scene, PathFollower.from_path(scene.robot, laps), sensors,
                   np.random.default_rng(seed), 50.0, 0.02, True, None, 512)
     rng = np.random.default_rng(seed + 1)
     model = sensors[0].model
