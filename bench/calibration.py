@@ -62,7 +62,7 @@ def ring(count, rate=RATE):
 
 
 def events(seconds, count, seed=3):
-    """Yield ``seconds`` of the robot's events (laps of its path), a reading in ten false."""
+    """Yield ``seconds`` of what the robot does on laps of its path, a reading in ten false."""
     scene = load_scene(SCENE)
     sensors = ring(count)
     laps = max(1, int(math.ceil(seconds / 60.0)))             # a lap lasts more than 60 s
