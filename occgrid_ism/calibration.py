@@ -122,20 +122,13 @@ class CalibrationData:
         self.near_range = near_range
         self.near_bearing = near_bearing
         self.sensor = sensor
+        self._cache = None          # the last layout of all the readings (see batch)
 
     def __len__(self):
         return int(self.z.size)
 
-    def batch(self, model, readings=None):
-        """
-        Return the :class:`ReadingCells` of the readings under ``model``, and the beliefs.
-
-        The chi-masses are the candidate's (eq 16); a cell partly inside the candidate FOV
-        counts with the inside share of its cross section (its belief scaled by it), which
-        keeps the likelihood smooth in the FOV. ``readings`` (a boolean mask of the readings)
-        keeps some of them only.
-        """
-        half = model.fov / 2.0
+    def _layout(self, half, readings):
+        """Return what a batch of the FOV ``2 half`` holds besides the chi-masses."""
         keep = (self.cs_hi > -half) & (self.cs_lo < half)
         z = self.z
         if readings is not None:
@@ -154,14 +147,33 @@ class CalibrationData:
         group_start = np.append(starts, n)
         reading_start = np.searchsorted(reading[starts], np.arange(z.size + 1), side='left')
         lo, hi = self.cs_lo[keep], self.cs_hi[keep]
-        mass = np.maximum(model.chi_cdf(hi) - model.chi_cdf(lo), 0.0)
         # The share of a cell's cross section inside the FOV scales its belief: a cell enters
         # the FOV smoothly (the footprint's rule, centre inside, is this share's step at 1/2).
         width = np.maximum(hi - lo, 1e-12)
         inside = (np.minimum(hi, half) - np.maximum(lo, -half)) / width
         belief = self.belief[keep] * np.clip(inside, 0.0, 1.0)
-        batch = ReadingCells(np.arange(n), mass, group_start, self.ring_range[ring[starts]],
-                             reading_start, z)
+        return (half, lo, hi, belief, np.arange(n), group_start, self.ring_range[ring[starts]],
+                reading_start, z)
+
+    def batch(self, model, readings=None):
+        """
+        Return the :class:`ReadingCells` of the readings under ``model``, and the beliefs.
+
+        The chi-masses are the candidate's (eq 16); a cell partly inside the candidate FOV
+        counts with the inside share of its cross section (its belief scaled by it), which
+        keeps the likelihood smooth in the FOV. ``readings`` (a boolean mask of the readings)
+        keeps some of them only. The layout of the last FOV asked for with all the readings is
+        kept: the candidates of an optimiser's step mostly share their FOV.
+        """
+        half = model.fov / 2.0
+        cached = self._cache if readings is None else None
+        if cached is None or cached[0] != half:
+            cached = self._layout(half, readings)
+            if readings is None:
+                self._cache = cached
+        _, lo, hi, belief, cells, group_start, group_range, reading_start, z = cached
+        mass = np.maximum(model.chi_cdf(hi) - model.chi_cdf(lo), 0.0)
+        batch = ReadingCells(cells, mass, group_start, group_range, reading_start, z)
         return batch, belief
 
 
@@ -171,7 +183,7 @@ def _model_with(model, fov, pd_max, sigma0, sigma_slope, r_max=None):
 
 
 def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_readings=3000,
-            min_readings=50, rng=0, noise_margin=3.0, surface_only=True):
+            min_readings=50, rng=0, noise_margin=3.0, surface_only=True, skip_unknown=False):
     """
     Build the footprints of a sensor's readings on a known map, once.
 
@@ -202,6 +214,10 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
         Leave out the occupied cells whose eight neighbours are all occupied (a target's
         inside): a reading reaches them only through its surface, which hides them unless
         ``miss_blocks < 1`` lets it pass; it makes thick targets as cheap as thin ones.
+    skip_unknown : bool
+        Leave out the readings whose footprint holds a cell of unknown state (a belief strictly
+        between 0 and 1) no farther than their range (``r_max`` for a miss): what such a
+        reading says depends on a belief that is a guess.
 
     Returns
     -------
@@ -236,7 +252,7 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
     ring_range = None
     x_hi = spec.origin_x + spec.width * spec.resolution
     y_hi = spec.origin_y + spec.height * spec.resolution
-    inside_pose = 0
+    inside_pose = skipped = 0
     for k in order:
         model, pose, z = readings[k]
         z = float(z)
@@ -255,6 +271,12 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
         if ring_range is None or ring_range.size < fp.ring_range.size:
             ring_range = fp.ring_range
         belief = belief_map[fp.cells]
+        if skip_unknown:
+            reach = z if math.isfinite(z) else base.r_max
+            unsure = (belief > 0.0) & (belief < 1.0) & (fp.ring_range[fp.ring] <= reach)
+            if unsure.any():
+                skipped += 1
+                continue
         kept = np.flatnonzero(belief > 0.0)
         index = len(z_kept)
         z_kept.append(z)
@@ -274,13 +296,15 @@ def prepare(readings, known, sensor='sensor', widen=1.5, ring_width=None, max_re
         parts['cs_hi'].append(fp.cs_hi[kept])
     if not z_kept:
         where = 'its poses all lie outside the map' if inside_pose == 0 else \
-            'no footprint holds a cell of the map'
+            'no footprint holds a cell of the map' if not skipped else \
+            f'{skipped} see unknown cells, the others no cell of the map'
         raise CalibrationError(f'sensor {sensor}: none of its {len(order)} reading(s) overlaps '
                                f'the map ({where}; map {spec.width}x{spec.height} cells at '
                                f'{spec.resolution} m from ({spec.origin_x}, {spec.origin_y}))')
     if len(z_kept) < min_readings:
-        raise CalibrationError(f'sensor {sensor}: {len(z_kept)} reading(s) overlap the map, '
-                               f'fewer than the {min_readings} a calibration needs')
+        also = f' ({skipped} more see unknown cells)' if skipped else ''
+        raise CalibrationError(f'sensor {sensor}: {len(z_kept)} reading(s) overlap the map'
+                               f'{also}, fewer than the {min_readings} a calibration needs')
     arrays = {k: np.concatenate(v) for k, v in parts.items()}
     return CalibrationData(base, np.asarray(z_kept), arrays['reading'], arrays['ring'],
                            arrays['belief'], arrays['bearing'], arrays['cs_lo'],
@@ -342,10 +366,12 @@ class Calibration:
         data = self.data
         z = data.z
         data.z = np.full(z.size, math.inf)
+        data._cache = None
         try:
             batch, belief = data.batch(model)
         finally:
             data.z = z
+            data._cache = None
         p_miss = np.exp(forward_terms(batch, belief, model, fa, mu).log_likelihood)
         return 1.0 - p_miss
 
@@ -381,19 +407,24 @@ def _negative_log_likelihood(data, v, readings=None):
 
 
 def _hessian(f, v, steps):
-    """Central-difference Hessian of ``f`` at ``v``."""
+    """
+    Central-difference Hessian of ``f`` at ``v``, second-order accurate.
+
+    The diagonal from ``f(v +- e_i)``; a cross term from ``f(v + e_i + e_j)`` and
+    ``f(v - e_i - e_j)`` with those (Abramowitz and Stegun 25.3.27): ``1 + 2n + n(n - 1)``
+    evaluations.
+    """
     n = v.size
     f0 = f(v)
-    h = np.zeros((n, n))
+    e = np.diag(steps)
+    plus = np.array([f(v + e[i]) for i in range(n)])
+    minus = np.array([f(v - e[i]) for i in range(n)])
+    h = np.diag((plus - 2.0 * f0 + minus) / steps ** 2)
     for i in range(n):
-        ei = np.zeros(n)
-        ei[i] = steps[i]
-        h[i, i] = (f(v + ei) - 2.0 * f0 + f(v - ei)) / steps[i] ** 2
         for j in range(i):
-            ej = np.zeros(n)
-            ej[j] = steps[j]
-            h[i, j] = h[j, i] = (f(v + ei + ej) - f(v + ei - ej) - f(v - ei + ej)
-                                 + f(v - ei - ej)) / (4.0 * steps[i] * steps[j])
+            both = f(v + e[i] + e[j]) + f(v - e[i] - e[j])
+            h[i, j] = h[j, i] = (both - plus[i] - plus[j] - minus[i] - minus[j] + 2.0 * f0) / \
+                (2.0 * steps[i] * steps[j])
     return h
 
 
