@@ -134,7 +134,7 @@ def test_the_command_line_writes_a_parameter_file_the_mapper_loads(bag, tmp_path
     bag_path, params = bag
     out = tmp_path / 'out'
     code = calibrate_sensor.main([bag_path, '--params-file', params, '--scene', SCENE,
-                                  '--out', str(out)])
+                                  '--out', str(out), '--fusion-parameters'])
     assert code == 0, capsys.readouterr().err
     # Both sensors have the vl53l0x preset: one fit of their pooled readings, its plots named
     # after the first.
@@ -202,6 +202,8 @@ def test_the_command_line_calibrates_each_sensor_alone_on_a_map_pair(bag, tmp_pa
     written = yaml.safe_load((out / 'calibration.yaml').read_text())
     fitted = written['/**/ism_mapper']['ros__parameters']['sensors']
     assert fitted['s0'] != fitted['s1']                # two fits, of different readings
+    # Without --fusion-parameters the fusion's shared values are reported, not written.
+    assert 'em' not in written['/**/ism_mapper']['ros__parameters']
     for name in ('s0', 's1'):
         assert fitted[name]['pd_max'] == pytest.approx(TRUE['pd_max'], rel=0.25)
     report = (out / 'calibration.md').read_text()

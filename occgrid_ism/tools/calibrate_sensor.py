@@ -7,7 +7,7 @@ by maximum likelihood on the reference map (:mod:`occgrid_ism.calibration`)::
 
     ros2 run occgrid_ism calibrate_sensor BAG --params-file config/mapper.yaml \\
         (--map room.yaml | --scene scene.yaml) [--out DIR] [--sensors a b] [--max-readings N] \\
-        [--per-sensor]
+        [--per-sensor] [--fusion-parameters]
 
 Sensors of the same preset and settings share one fit of their pooled readings (``--max-readings``
 of them at most, a seeded random subset), each sensor getting its result; ``--per-sensor`` fits
@@ -15,8 +15,9 @@ each alone (it costs a fit per sensor). The readings that see an unknown cell of
 farther than their range are left out; ``--unknown-belief P`` keeps them, that cell at belief P.
 
 Written in DIR: ``calibration.yaml`` (a parameter file the mapper loads after its own: each
-sensor's ``fov``, ``pd_max``, ``sigma0``, ``sigma_slope``, and the reading-weighted
-``em.false_alarm`` and ``em.miss_blocks``), ``calibration.md`` (preset, fitted and standard error
+sensor's ``fov``, ``pd_max``, ``sigma0``, ``sigma_slope``; with ``--fusion-parameters`` also the
+reading-weighted false-alarm rate and miss behaviour as ``em.false_alarm`` and
+``em.miss_blocks``, which EM fusion uses for every sensor), ``calibration.md`` (preset, fitted and standard error
 of every parameter), and per fit (named after its first sensor) ``<name>_detection.png`` (share of
 readings detecting against the bearing of the nearest mapped target, measured, fitted and preset)
 and ``<name>_residuals.png`` (range minus the nearest mapped target's range, with the fitted and
@@ -212,15 +213,23 @@ def _names(fit):
     return list(getattr(fit, 'sensors', None) or [fit.sensor])
 
 
-def parameter_file(fits, node='ism_mapper'):
-    """Return the mapper parameter file of the fits as a dict (sensors, em.* weighted)."""
+def parameter_file(fits, node='ism_mapper', fusion=False):
+    """
+    Return the mapper parameter file of the fits as a dict.
+
+    Each sensor's SM keys; with ``fusion`` also ``em.false_alarm`` and ``em.miss_blocks``,
+    weighted by the readings of each fit (EM fusion has one of each for every sensor).
+    """
     sensors = {name: {k: float(f.values[k]) for k in SENSOR_KEYS}
                for f in fits for name in _names(f)}
-    total = sum(f.readings for f in fits)
-    em = {key: float(sum(f.values[key] * f.readings for f in fits) / total)
-          for key in ('false_alarm', 'miss_blocks')}
-    em['false_alarm'] = min(em['false_alarm'], 0.999)
-    return {f'/**/{node}': {'ros__parameters': {'sensors': sensors, 'em': em}}}
+    values = {'sensors': sensors}
+    if fusion:
+        total = sum(f.readings for f in fits)
+        em = {key: float(sum(f.values[key] * f.readings for f in fits) / total)
+              for key in ('false_alarm', 'miss_blocks')}
+        em['false_alarm'] = min(em['false_alarm'], 0.999)
+        values['em'] = em
+    return {f'/**/{node}': {'ros__parameters': values}}
 
 
 def _csv(header, columns):
@@ -298,10 +307,10 @@ def plot_files(fit):
     return files
 
 
-def write_outputs(fits, out_dir, plots=True, node='ism_mapper'):
+def write_outputs(fits, out_dir, plots=True, node='ism_mapper', fusion=False):
     """Write the parameter file, the report and the plots into ``out_dir``; the paths."""
     import yaml
-    files = {'calibration.yaml': yaml.safe_dump(parameter_file(fits, node),
+    files = {'calibration.yaml': yaml.safe_dump(parameter_file(fits, node, fusion),
                                                 sort_keys=False).encode(),
              'calibration.md': ('\n'.join(report_lines(fits)) + '\n').encode()}
     if plots:
@@ -352,6 +361,9 @@ def _parser():
                         help='fit every sensor alone (default: sensors of the same preset and '
                         'settings share one fit of their pooled readings)')
     parser.add_argument('--no-plots', action='store_true', help='no PNG plots or CSV tables')
+    parser.add_argument('--fusion-parameters', action='store_true',
+                        help='also write the fitted em.false_alarm and em.miss_blocks (they '
+                        'apply to every sensor; off, they are only reported)')
     return parser
 
 
@@ -395,7 +407,8 @@ def main(argv=None):
                 + f' (footprints {time.perf_counter() - clock - fit.seconds:.1f} s, fit '
                 f'{fit.seconds:.1f} s)')
         clock = time.perf_counter()
-        paths = write_outputs(fits, args.out, not args.no_plots, args.node)
+        paths = write_outputs(fits, args.out, not args.no_plots, args.node,
+                              args.fusion_parameters)
         stages['files'] = time.perf_counter() - clock
         print(f'calibrated {len(readings)} sensor(s) in {len(fits)} fit(s) in '
               f'{time.perf_counter() - start:.1f} s (' + ', '.join(
