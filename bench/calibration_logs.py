@@ -11,9 +11,9 @@ of the resolution. The fit starts from the preset.
 Table 1: the generator's settings against the fitted ones. Table 2: the maps made with the
 preset and with the calibrated SM, by the log-odds sectoral ISM (B3) and by EM
 (occgrid_ism.em_fusion.EmMapper, its defaults; with the calibrated SM also the fitted
-false-alarm rate and miss_blocks, as calibrate_sensor writes them, and the calibrated SM with the
-fusion defaults), scored as bench/realdata.py
-does (cells the truth knows and a reading saw, the preset's footprints deciding what was seen).
+false-alarm rate and miss_blocks, as calibrate_sensor --fusion-parameters writes them, and the
+calibrated SM with the fusion defaults), scored as bench/realdata.py does (cells the truth knows
+and a reading saw, the preset's footprints deciding what was seen).
 
 python3 bench/calibration_logs.py [--logs data/*.log.gz] [--fovs 15 25] [--resolution 0.05]
                                   [--stride 1] [--max-readings 3000] [--methods B3 em]
