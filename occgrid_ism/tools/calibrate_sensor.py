@@ -17,8 +17,8 @@ farther than their range are left out; ``--unknown-belief P`` keeps them, that c
 Written in DIR: ``calibration.yaml`` (a parameter file the mapper loads after its own: each
 sensor's ``fov``, ``pd_max``, ``sigma0``, ``sigma_slope``; with ``--fusion-parameters`` also the
 reading-weighted false-alarm rate and miss behaviour as ``em.false_alarm`` and
-``em.miss_blocks``, which EM fusion uses for every sensor), ``calibration.md`` (preset, fitted and standard error
-of every parameter), and per fit (named after its first sensor) ``<name>_detection.png`` (share of
+``em.miss_blocks``, which EM fusion uses for every sensor), ``calibration.md`` (preset,
+fitted and standard error of every parameter), and per fit (named after its first sensor) ``<name>_detection.png`` (share of
 readings detecting against the bearing of the nearest mapped target, measured, fitted and preset)
 and ``<name>_residuals.png`` (range minus the nearest mapped target's range, with the fitted and
 preset +-sigma(r)), with their numbers in CSV files.
