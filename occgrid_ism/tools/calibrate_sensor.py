@@ -18,10 +18,11 @@ Written in DIR: ``calibration.yaml`` (a parameter file the mapper loads after it
 sensor's ``fov``, ``pd_max``, ``sigma0``, ``sigma_slope``; with ``--fusion-parameters`` also the
 reading-weighted false-alarm rate and miss behaviour as ``em.false_alarm`` and
 ``em.miss_blocks``, which EM fusion uses for every sensor), ``calibration.md`` (preset,
-fitted and standard error of every parameter), and per fit (named after its first sensor) ``<name>_detection.png`` (share of
-readings detecting against the bearing of the nearest mapped target, measured, fitted and preset)
-and ``<name>_residuals.png`` (range minus the nearest mapped target's range, with the fitted and
-preset +-sigma(r)), with their numbers in CSV files.
+fitted and standard error of every parameter), and per fit (named after its first sensor)
+``<name>_detection.png`` (share of readings detecting against the bearing of the nearest mapped
+target, measured, fitted and preset) and ``<name>_residuals.png`` (range minus the nearest
+mapped target's range, with the fitted and preset +-sigma(r)), with their numbers in CSV
+files.
 
 Exit codes: 0 when the files are written; 1 for anything it cannot calibrate, in one line that
 names the problem (a parameter, the bag, the map, a sensor without readings on the map or a
