@@ -334,15 +334,19 @@ class EmMapper:
         return (a + hits) / (self.prior_strength + count)
 
     def _freeze_old(self):
-        """Freeze the oldest chunks the window no longer holds; return their cells."""
+        """Freeze the oldest readings beyond the window, with a last E-step; return their cells."""
         frozen = []
         while self._window and self.window_readings is not None:
-            chunk = self._window[0]
-            n = len(chunk.batch)
-            if self._window_size - n < self.window_readings:
+            excess = self._window_size - self.window_readings
+            if excess <= 0:
                 break
-            self._window.popleft()
-            self._cursor = max(self._cursor - 1, 0)
+            chunk = self._window[0]
+            if len(chunk.batch) > excess:
+                chunk, self._window[0] = _split(chunk, excess)
+            else:
+                self._window.popleft()
+                self._cursor = max(self._cursor - 1, 0)
+            n = len(chunk.batch)
             self._window_size -= n
             self.readings_frozen += n
             self._evaluate(chunk)                # its last E-step, at the latest rates
@@ -401,6 +405,19 @@ class EmMapper:
                                          if c.posterior is not None else 0)
                      for c in self._window)
         return {'totals': totals, 'window': window}
+
+
+def _split(chunk, count):
+    """Return the chunks of the first ``count`` readings of ``chunk`` and of the others."""
+    batch = chunk.batch
+    first = batch.reading_start[count]
+    entry = batch.group_start[first]
+    head = _Chunk(chunk.model, batch.take(np.arange(count)))
+    tail = _Chunk(chunk.model, batch.take(np.arange(count, len(batch))))
+    if chunk.posterior is not None:
+        head.posterior, tail.posterior = chunk.posterior[:entry], chunk.posterior[entry:]
+        head.ratio, tail.ratio = chunk.ratio[:entry], chunk.ratio[entry:]
+    return head, tail
 
 
 def reading_cells(footprint, model, z):

@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from occgrid_ism.em_fusion import EmMapper
+from occgrid_ism.em_fusion import EmMapper, reading_cells
 from occgrid_ism.evaluation.metrics import near_cells
 from occgrid_ism.grid.cells import GridSpec
 from occgrid_ism.mapping import OccupancyMapper, ReadingDropped
@@ -136,3 +136,24 @@ def test_a_footprint_of_its_first_rings_is_the_prefix_of_the_whole(pose):
         np.testing.assert_array_equal(part.ring, whole.ring[kept])
         np.testing.assert_array_equal(part.cs_lo, whole.cs_lo[kept])
         np.testing.assert_array_equal(part.cs_hi, whole.cs_hi[kept])
+
+
+def test_the_window_holds_its_readings_exactly_whatever_came_in_at_once():
+    readings = _readings(4, poses=6, repeats=3)
+    mapper = EmMapper(SPEC, prior=PRIOR, window_readings=5, miss_blocks=1.0)
+    for pose, z in readings[:12]:                 # twelve readings in one settle
+        mapper.integrate(MODEL, pose, z)
+    assert mapper.settle().readings == 5 and mapper.readings_frozen == 7
+    for pose, z in readings[12:]:
+        mapper.integrate(MODEL, pose, z)
+    assert mapper.settle().readings == 5 and mapper.readings_frozen == len(readings) - 5
+    # Splitting a batch moved each reading's contributions whole: the totals still add up.
+    counts = mapper._frozen_count.astype(float) + mapper._window_count
+    expected = np.zeros(SPEC.size)
+    for pose, z in readings:
+        rings = int((z + 3 * float(MODEL.sigma(z))) / SPEC.resolution) + 3 \
+            if math.isfinite(z) else None
+        fp = mapper._base.footprint(MODEL, pose, keep=False, rings=rings)
+        np.add.at(expected, reading_cells(fp, MODEL, z).cells, 1.0)
+    np.testing.assert_allclose(counts, expected)
+    assert np.all(mapper._window_count >= -1e-9)
