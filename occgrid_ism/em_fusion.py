@@ -205,13 +205,12 @@ class EmMapper:
         """Count the readings in the window, those waiting for the next settle included."""
         return self._window_size + self._pending_size
 
-    def footprint(self, model, pose):
-        """Return the footprint of a reading of ``model`` at ``pose`` (map indices)."""
-        return self._base.footprint(model, pose)
-
     def prepare(self, model, pose):
-        """Compute the footprint of ``model`` at a fixed ``pose`` now."""
-        self._base.prepare(model, pose)
+        """
+        Do nothing: a reading's footprint is placed when it comes, out to its own range only.
+
+        (The log-odds mapper builds a fixed sensor's footprint and ISM plan here.)
+        """
 
     def prepare_discs(self, model):
         """Build the footprint discs of a moving sensor of ``model`` now; return how many."""
@@ -232,7 +231,7 @@ class EmMapper:
         if math.isfinite(z):
             # The rings out to the farthest cell reading_cells keeps, and one to spare.
             width = self.ring_width or self.spec.resolution
-            rings = int((z + BEYOND_SIGMAS * float(model.sigma(z))) / width) + 3
+            rings = int(detection_reach(model, z) / width) + 3
         fp = self._base.footprint(model, pose, keep=False, rings=rings)
         batch = reading_cells(fp, model, z)
         entry = self._pending.get(model.key())
@@ -407,6 +406,11 @@ class EmMapper:
         return {'totals': totals, 'window': window}
 
 
+def detection_reach(model, z):
+    """Return the farthest range a detection ``z`` says anything of: ``BEYOND_SIGMAS`` beyond."""
+    return z + BEYOND_SIGMAS * float(model.sigma(z))
+
+
 def _split(chunk, count):
     """Return the chunks of the first ``count`` readings of ``chunk`` and of the others."""
     batch = chunk.batch
@@ -430,7 +434,7 @@ def reading_cells(footprint, model, z):
     rings = footprint.ring
     ring_range = footprint.ring_range
     if math.isfinite(z):
-        reach = z + BEYOND_SIGMAS * float(model.sigma(z)) + 2.0 * ring_range[0]
+        reach = detection_reach(model, z) + 2.0 * ring_range[0]
         last = int(np.searchsorted(ring_range, reach, side='right'))
         n = int(np.searchsorted(rings, last, side='left'))
     else:
